@@ -1,0 +1,301 @@
+"""The core's public entry point: a compiled scene and its per-update state.
+
+    from muscle_ros.model import Scene
+    scene = Scene.from_file("config/arm.yaml")
+    result = scene.update({"elbow_flexion": 1.2}, t=0.5)
+    result["biceps_long"].length, result["biceps_long"].elongation
+
+``Scene`` holds the compiled, immutable model (skeleton, action lines, fields)
+and a separate mutable state (joint positions, node positions and velocities);
+``update`` runs kinematics -> predefined behaviours -> relaxation for all
+muscles at once and returns per-muscle views of the state arrays.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from . import action_line as al
+from . import fields as fieldmod
+from .scene_file import SceneSpec, load_scene_file, load_scene_text
+from .skeleton import JointPositions, Skeleton
+
+REST_TOLERANCE = 1e-10
+
+
+@dataclass
+class MuscleResult:
+    """One muscle after an update.
+
+    nodes : (n, 3) float      action-line node positions (m, scene frame)
+    length : float            action-line length (m)
+    rest_length : float       length of the relaxed rest line (m)
+    elongation : (n-1,) float per-segment length / relaxed rest length
+    iterations : int          Newton iterations of this update (shared by all muscles)
+    residual : float          final largest net force / pretension on a dynamic node
+    """
+
+    name: str
+    nodes: np.ndarray
+    length: float
+    rest_length: float
+    elongation: np.ndarray
+    iterations: int
+    residual: float
+    vertices: np.ndarray | None = None
+    triangles: np.ndarray | None = None
+    volume: float | None = None
+    rest_volume: float | None = None
+    colors: np.ndarray | None = None
+
+    @property
+    def length_ratio(self) -> float:
+        return self.length / self.rest_length
+
+
+@dataclass
+class UpdateResult:
+    """All muscles after one update; ``result[name]`` gives a :class:`MuscleResult`."""
+
+    muscles: dict
+    t: float | None
+    iterations: int
+    residual: float
+    unknown_joints: list = field(default_factory=list)
+    rejected_joints: list = field(default_factory=list)
+    reset: bool = False          # dynamic state was reset (time went backwards)
+    recomputed: bool = True      # False: identical posture, previous result returned
+
+    def __getitem__(self, name) -> MuscleResult:
+        return self.muscles[name]
+
+    def __iter__(self):
+        return iter(self.muscles.values())
+
+    def __len__(self):
+        return len(self.muscles)
+
+
+@dataclass
+class LineState:
+    """What changes per update (the compiled model never does).
+
+    x, v : (N, 3)       node positions (m) and velocities (m/s)
+    pred : (N, 3)       predefined positions at the last update
+    dynamic : (N,) bool run-time dynamic flags
+    t : float | None    time of the last update (s)
+    steps : int         internal steps done since ``t0`` (dynamic mode)
+    """
+
+    x: np.ndarray
+    v: np.ndarray
+    pred: np.ndarray
+    dynamic: np.ndarray
+    t: float | None = None
+    t0: float | None = None
+    steps: int = 0
+    q_last: np.ndarray | None = None
+    last: UpdateResult | None = None
+
+
+class Scene:
+    """A compiled muscle scene with its state. Build with :meth:`from_file`,
+    :meth:`from_yaml` or from a :class:`SceneSpec`.
+
+    muscles : optional list of muscle names to keep (the others are not compiled).
+    """
+
+    def __init__(self, spec: SceneSpec, muscles=None):
+        if muscles is not None:
+            unknown = [m for m in muscles if m not in {s.name for s in spec.muscles}]
+            if unknown:
+                raise KeyError(f"unknown muscles {unknown}; the scene has "
+                               f"{[s.name for s in spec.muscles]}")
+            keep = set(muscles)
+            spec = replace(spec, muscles=[m for m in spec.muscles if m.name in keep],
+                           fields=[replace(f, muscles=[m for m in f.muscles if m in keep])
+                                   if f.muscles is not None else f for f in spec.fields])
+            spec.fields = [f for f in spec.fields if f.muscles is None or f.muscles]
+        self.spec = spec
+        self.frame_id = spec.frame_id
+        self.solver = replace(spec.solver)
+        used = {b for m in spec.muscles for n in m.nodes for b in n.bones}
+        used |= {f.bone for f in spec.fields}
+        self.full_skeleton = Skeleton(spec.skeleton)
+        self.skeleton = Skeleton(spec.skeleton, keep_bones=used)
+        self.joints = JointPositions(self.skeleton)
+        bone_rest = self.skeleton.forward(self.skeleton.rest)
+        self.lines = al.compile_lines(spec.muscles, self.skeleton.bone_index, bone_rest,
+                                      self.solver.gravity, spec.fields)
+        self._rest_bones = bone_rest
+        self._relax_rest()
+
+    # -- construction -------------------------------------------------------
+    @classmethod
+    def from_file(cls, path, muscles=None) -> "Scene":
+        return cls(load_scene_file(path), muscles)
+
+    @classmethod
+    def from_yaml(cls, text: str, base_dir: str = ".", muscles=None) -> "Scene":
+        return cls(load_scene_text(text, base_dir), muscles)
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Joints that a joint stream drives (fixed and mimic joints excluded)."""
+        return list(self.skeleton.input_joints)
+
+    @property
+    def muscle_names(self) -> list[str]:
+        return list(self.lines.muscle_names)
+
+    def _relax_rest(self):
+        lm = self.lines
+        pred = al.predicted_positions(lm, self._rest_bones)
+        pose = fieldmod.pose_fields(lm.fields, self._rest_bones)
+        x, it, res = al.minimise(lm, pred.copy(), lm.dynamic0, pred, pose, REST_TOLERANCE, 500)
+        self.rest_nodes = x
+        seg = np.linalg.norm(np.diff(x, axis=0), axis=1)
+        self.rest_segment_length = np.where(lm.seg_real, np.maximum(seg, al.SEG_EPS), 1.0)
+        self.rest_iterations = it
+        self.rest_residual = float(res.max(initial=0.0))
+        self.rest_length = np.add.reduceat(np.where(lm.seg_real, seg, 0.0), lm.adr) \
+            if lm.n_nodes > 1 else np.zeros(len(lm.adr))
+        self.state = LineState(x=x.copy(), v=np.zeros_like(x), pred=pred,
+                               dynamic=lm.dynamic0.copy(), q_last=None)
+
+    def reset(self):
+        """Back to the relaxed rest line at the rest posture."""
+        self.joints = JointPositions(self.skeleton)
+        self._relax_rest()
+
+    # -- run-time switches ---------------------------------------------------
+    def set_dynamic(self, muscle: str, node: int, dynamic: bool):
+        """Switch one node between simulated and predefined behaviour. A node switched
+        to dynamic continues from where it is, with the velocity it had."""
+        m = self.lines.muscle_names.index(muscle)
+        if not 0 <= node < self.lines.num[m]:
+            raise IndexError(f"muscle '{muscle}' has {self.lines.num[m]} nodes, not {node + 1}")
+        self.state.dynamic[self.lines.adr[m] + node] = bool(dynamic)
+        self.state.q_last = None
+
+    # -- the update ----------------------------------------------------------
+    def update(self, positions: dict | None = None, t: float | None = None) -> UpdateResult:
+        """Advance to a new posture. ``positions``: {joint: rad or m}; unknown names are
+        ignored, non-finite values rejected (the joint keeps its last value), missing
+        joints keep their last value. ``t`` (s): time of the posture, used by the
+        dynamic mode (``None``: one internal time step after the last update)."""
+        unknown, rejected = self.joints.set(positions or {})
+        if t is not None and not math.isfinite(t):
+            t = None
+        q = self.joints.values
+        st = self.state
+        quasi = self.solver.mode == "quasi_static"
+        if quasi and st.q_last is not None and np.array_equal(q, st.q_last) and st.last:
+            return replace(st.last, t=t, unknown_joints=unknown, rejected_joints=rejected,
+                           recomputed=False)
+        bones = self.skeleton.forward(q)
+        pred = al.predicted_positions(self.lines, bones)
+        pose = fieldmod.pose_fields(self.lines.fields, bones)
+        reset = False
+        if quasi:
+            iters, res = self._relax(pred, pose)
+        else:
+            iters, res, reset = self._advance(pred, pose, t)
+        st.q_last = q.copy()
+        st.t = t if t is not None else st.t
+        result = self._results(iters, res, t, unknown, rejected, reset)
+        st.last = result
+        return result
+
+    def _relax(self, pred, pose):
+        st, lm = self.state, self.lines
+        # warm start: carry last equilibrium by the motion of the predefined positions
+        x0 = np.where(st.dynamic[:, None], st.x + (pred - st.pred), pred)
+        x, it, res = al.minimise(lm, x0, st.dynamic, pred, pose, self.solver.tolerance,
+                                 self.solver.max_iterations)
+        st.v = np.zeros_like(x)
+        st.x, st.pred = x, pred
+        return it, res
+
+    def _advance(self, pred, pose, t):
+        """Dynamic mode: fixed internal steps of ``time_step`` up to ``t``; the
+        predefined positions are interpolated linearly over the gap."""
+        st, lm, sv = self.state, self.lines, self.solver
+        h = sv.time_step
+        reset = False
+        if t is None:
+            n_steps = 1
+        elif st.t is None or st.t0 is None:
+            st.t0, st.steps = t, 0
+            n_steps = 0
+        else:
+            gap = t - st.t
+            if gap < 0:                         # time went backwards (bag loop): reset
+                reset = True
+                st.t0, st.steps = t, 0
+                st.v = np.zeros_like(st.v)
+                n_steps = 0
+                x, it, res = al.minimise(lm, np.where(st.dynamic[:, None], st.x, pred),
+                                         st.dynamic, pred, pose, sv.tolerance, sv.max_iterations)
+                st.x, st.pred = x, pred
+                return it, res, reset
+            if gap > sv.max_gap:                # a pause or a jump: do not integrate it
+                st.t0 = t - sv.max_gap - st.steps * h
+            target = int(math.floor((t - st.t0) / h + 1e-9))
+            n_steps = max(target - st.steps, 0)
+            st.steps = target
+        total_it, res = 0, np.zeros(len(lm.adr))
+        pred0 = st.pred
+        for k in range(1, n_steps + 1):
+            p = pred0 + (pred - pred0) * (k / n_steps)
+            x_prev = st.x
+            # non-dynamic nodes follow their behaviour; their velocity is kept so a
+            # node switched to dynamic carries on smoothly
+            vfix = (p - np.where(st.dynamic[:, None], x_prev, st.pred if k == 1 else p_prev)) / h
+            d = x_prev[1:] - x_prev[:-1]
+            ln = np.sqrt(np.einsum("ij,ij->i", d, d) + al.SEG_EPS ** 2)
+            inertia = al.Inertia(h, x_prev + h * st.v, x_prev, d / ln[:, None])
+            x0 = np.where(st.dynamic[:, None], x_prev + h * st.v, p)
+            x, it, res = al.minimise(lm, x0, st.dynamic, p, pose, sv.tolerance,
+                                     sv.max_iterations, inertia)
+            st.v = np.where(st.dynamic[:, None], (x - x_prev) / h, vfix)
+            st.x = x
+            total_it += it
+            p_prev = p
+        if n_steps == 0:
+            st.x = np.where(st.dynamic[:, None], st.x, pred)
+        st.pred = pred
+        return total_it, res, reset
+
+    def _results(self, iters, res, t, unknown, rejected, reset) -> UpdateResult:
+        lm, x = self.lines, self.state.x
+        d = np.diff(x, axis=0)
+        seg = np.sqrt(np.einsum("ij,ij->i", d, d))
+        elong = seg / self.rest_segment_length
+        lengths = np.add.reduceat(np.where(lm.seg_real, seg, 0.0), lm.adr) if lm.n_nodes > 1 \
+            else np.zeros(len(lm.adr))
+        out = {}
+        for m, name in enumerate(lm.muscle_names):
+            a, n = int(lm.adr[m]), int(lm.num[m])
+            out[name] = MuscleResult(name, x[a:a + n], float(lengths[m]),
+                                     float(self.rest_length[m]), elong[a:a + n - 1],
+                                     int(iters), float(res[m]))
+        return UpdateResult(out, t, int(iters), float(res.max(initial=0.0)), unknown, rejected,
+                            reset)
+
+
+def bundled_scene_path(name: str = "arm.yaml") -> str:
+    """Path of a scene shipped with the package (source tree, pip or colcon install)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    candidates = [os.path.join(here, "..", "..", "config", name),        # source / editable
+                  os.path.join(here, "..", "config", name)]              # package data
+    prefix = os.environ.get("AMENT_PREFIX_PATH", "")
+    candidates += [os.path.join(p, "share", "muscle_ros", "config", name)
+                   for p in prefix.split(os.pathsep) if p]
+    for c in candidates:
+        if os.path.isfile(c):
+            return os.path.normpath(c)
+    raise FileNotFoundError(f"bundled scene '{name}' not found (looked in {candidates})")

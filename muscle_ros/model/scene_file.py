@@ -1,0 +1,706 @@
+"""The scene file: YAML document -> validated, typed scene description.
+
+Every problem is reported with its path in the document (``muscles[2].nodes[0].bone``),
+what was expected and what was found; misspelt names get a close-match
+suggestion; unknown keys are errors. All problems of a document are collected
+and raised together as one :class:`SceneError`. The format is documented in
+``doc/scene_format.md``.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .errors import Problem, SceneError, suggest
+
+JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
+FIELD_SHAPES = ("ellipsoid", "metaball", "capsule")
+FIELD_EFFECTS = ("repel", "attract")
+MESH_PROFILES = ("fusiform", "cylinder")
+SOLVER_MODES = ("quasi_static", "dynamic")
+
+
+# ----------------------------------------------------------------------------
+# Typed description
+# ----------------------------------------------------------------------------
+@dataclass
+class JointSpec:
+    name: str
+    type: str
+    parent: str
+    child: str
+    xyz: np.ndarray            # (3,) m, child frame origin in the parent frame at q = 0
+    rpy: np.ndarray            # (3,) rad, fixed-axis roll-pitch-yaw of the child frame
+    axis: np.ndarray           # (3,) unit, in the child frame (URDF convention)
+    lower: float = -math.inf   # rad or m
+    upper: float = math.inf
+    mimic: str | None = None
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass
+class SkeletonSpec:
+    bones: list[str]
+    joints: list[JointSpec]
+    rest: dict[str, float] = field(default_factory=dict)
+    source: str = "scene"      # "scene", or the URDF file it came from
+
+
+@dataclass
+class NodeSpec:
+    position: np.ndarray       # (3,) m, scene frame at the rest posture
+    bones: dict[str, float]    # bone -> weight, normalised to sum 1
+    dynamic: bool
+    anchor: float = 0.0        # N/m, spring to the predefined position (0: none)
+
+
+@dataclass
+class SegmentSpec:
+    stiffness: float           # N: material stiffness EA (force per unit strain)
+    damping: float             # N s: force per unit strain rate
+    tendon: bool
+
+
+@dataclass
+class MeshSpec:
+    profile: str | None = "fusiform"
+    file: str | None = None    # absolute path once loaded
+    belly_radius: float = 0.01
+    tendon_radius: float = 0.003
+    rings: int = 24
+    sides: int = 16
+
+
+@dataclass
+class MuscleSpec:
+    name: str
+    nodes: list[NodeSpec]
+    segments: list[SegmentSpec]
+    node_mass: float = 0.01
+    pretension: float = 1.0
+    mesh: MeshSpec = field(default_factory=MeshSpec)
+    shortening: float = 0.3    # WARN below 1 - shortening of the rest length
+    lengthening: float = 0.3   # WARN above 1 + lengthening
+
+
+@dataclass
+class FieldSpec:
+    name: str
+    shape: str
+    effect: str
+    bone: str
+    centre: np.ndarray          # (3,) m, scene frame at rest
+    rpy: np.ndarray             # (3,) rad, orientation at rest in the scene frame
+    radii: np.ndarray           # (3,) m; capsule: (radius, radius, half_length)
+    strength: float             # N/m
+    influence: float            # m
+    muscles: list[str] | None   # None: every muscle
+
+
+@dataclass
+class SolverSpec:
+    mode: str = "quasi_static"
+    tolerance: float = 1e-6
+    max_iterations: int = 30
+    time_step: float = 0.002
+    max_gap: float = 0.1
+    gravity: np.ndarray | None = None
+
+
+@dataclass
+class SceneSpec:
+    frame_id: str
+    skeleton: SkeletonSpec
+    muscles: list[MuscleSpec]
+    fields: list[FieldSpec]
+    solver: SolverSpec
+    source: str | None = None
+
+
+# ----------------------------------------------------------------------------
+# A reader that collects problems with their document paths
+# ----------------------------------------------------------------------------
+_MISSING = object()
+
+
+class _Reader:
+    def __init__(self):
+        self.problems: list[Problem] = []
+
+    def add(self, path, message, kind):
+        self.problems.append(Problem(path, message, kind))
+
+    @staticmethod
+    def found(value) -> str:
+        text = repr(value)
+        return text if len(text) <= 60 else text[:57] + "..."
+
+    def mapping(self, value, path, allowed, required=()):
+        """Check ``value`` is a mapping with only ``allowed`` keys, all ``required`` present."""
+        if not isinstance(value, dict):
+            self.add(path, f"expected a mapping, found {type(value).__name__} {self.found(value)}", "type")
+            return None
+        for key in value:
+            if key not in allowed:
+                where = f"{path}.{key}" if path else str(key)
+                self.add(where, f"unknown key '{key}'{suggest(key, allowed)}"
+                         f" (allowed: {', '.join(allowed)})", "unknown_key")
+        for key in required:
+            if key not in value:
+                where = f"{path}.{key}" if path else key
+                self.add(where, f"missing required key '{key}'", "missing_key")
+        return value
+
+    def sequence(self, value, path, min_len=0):
+        if not isinstance(value, list):
+            self.add(path, f"expected a list, found {type(value).__name__} {self.found(value)}", "type")
+            return None
+        if len(value) < min_len:
+            self.add(path, f"expected at least {min_len} entries, found {len(value)}", "length")
+            return None
+        return value
+
+    def number(self, value, path, default=_MISSING, minimum=None, maximum=None,
+               positive=False, integer=False):
+        if value is _MISSING:
+            return default
+        ok_types = (int,) if integer else (int, float)
+        if isinstance(value, bool) or not isinstance(value, ok_types):
+            what = "an integer" if integer else "a number"
+            self.add(path, f"expected {what}, found {type(value).__name__} {self.found(value)}", "type")
+            return default if default is not _MISSING else None
+        if not math.isfinite(value):
+            self.add(path, f"expected a finite number, found {value}", "value")
+            return default if default is not _MISSING else None
+        if positive and value <= 0:
+            self.add(path, f"expected a number > 0, found {value}", "value")
+        if minimum is not None and value < minimum:
+            self.add(path, f"expected a number >= {minimum}, found {value}", "value")
+        if maximum is not None and value > maximum:
+            self.add(path, f"expected a number <= {maximum}, found {value}", "value")
+        return int(value) if integer else float(value)
+
+    def vector(self, value, path, n=3, default=_MISSING, nonzero=False):
+        if value is _MISSING:
+            return None if default is _MISSING else np.array(default, dtype=float)
+        if not isinstance(value, list):
+            self.add(path, f"expected a list of {n} numbers, found {type(value).__name__} "
+                     f"{self.found(value)}", "type")
+            return None
+        if len(value) != n:
+            self.add(path, f"expected {n} numbers, found {len(value)}", "length")
+            return None
+        out = []
+        for i, v in enumerate(value):
+            x = self.number(v, f"{path}[{i}]")
+            if x is None:
+                return None
+            out.append(x)
+        arr = np.array(out, dtype=float)
+        if nonzero and not np.any(arr):
+            self.add(path, "expected a non-zero vector, found all zeros", "value")
+            return None
+        return arr
+
+    def string(self, value, path, default=_MISSING, choices=None):
+        if value is _MISSING:
+            return None if default is _MISSING else default
+        if not isinstance(value, str) or not value:
+            self.add(path, f"expected a non-empty string, found {type(value).__name__} "
+                     f"{self.found(value)}", "type")
+            return None
+        if choices is not None and value not in choices:
+            self.add(path, f"unknown value '{value}'{suggest(value, choices)} "
+                     f"(expected one of: {', '.join(choices)})", "value")
+            return None
+        return value
+
+    def boolean(self, value, path, default):
+        if value is _MISSING:
+            return default
+        if not isinstance(value, bool):
+            self.add(path, f"expected true or false, found {self.found(value)}", "type")
+            return default
+        return value
+
+    def reference(self, name, path, known, what):
+        if name is None:
+            return None
+        if name not in known:
+            self.add(path, f"unknown {what} '{name}'{suggest(name, known)}", "reference")
+            return None
+        return name
+
+
+def _any_none(*values) -> bool:
+    return any(v is None for v in values)
+
+
+def _get(d, key):
+    return d.get(key, _MISSING) if isinstance(d, dict) else _MISSING
+
+
+# ----------------------------------------------------------------------------
+# Sections
+# ----------------------------------------------------------------------------
+JOINT_KEYS = ("name", "type", "parent", "child", "origin", "axis", "limit", "mimic")
+
+
+def read_skeleton(r: _Reader, doc, path: str, base_dir: str) -> SkeletonSpec | None:
+    sk = r.mapping(doc, path, ("bones", "joints", "rest", "urdf", "urdf_file"))
+    if sk is None:
+        return None
+    sources = [k for k in ("bones", "urdf", "urdf_file") if k in sk]
+    if len(sources) != 1:
+        r.add(path, "expected exactly one of 'bones' (with 'joints'), 'urdf' or 'urdf_file', "
+              f"found {sources or 'none'}", "structure")
+        return None
+    rest_doc = _get(sk, "rest")
+    if "bones" in sk:
+        spec = _read_bones_joints(r, sk, path)
+    else:
+        from ..io.urdf import UrdfError, skeleton_from_urdf  # noqa: local import keeps io optional
+        if "joints" in sk:
+            r.add(f"{path}.joints", "'joints' cannot be given together with a URDF", "structure")
+        try:
+            if "urdf" in sk:
+                text = r.string(sk["urdf"], f"{path}.urdf")
+                spec = skeleton_from_urdf(text) if text else None
+            else:
+                name = r.string(sk["urdf_file"], f"{path}.urdf_file")
+                if name is None:
+                    return None
+                file = name if os.path.isabs(name) else os.path.join(base_dir, name)
+                if not os.path.isfile(file):
+                    r.add(f"{path}.urdf_file", f"file not found: '{name}'", "file")
+                    return None
+                with open(file, encoding="utf-8") as fh:
+                    spec = skeleton_from_urdf(fh.read(), source=name)
+        except UrdfError as exc:
+            key = "urdf" if "urdf" in sk else "urdf_file"
+            r.add(f"{path}.{key}", f"invalid URDF: {exc}", "value")
+            return None
+    if spec is None:
+        return None
+    if rest_doc is not _MISSING:
+        rest = r.mapping(rest_doc, f"{path}.rest", [j.name for j in spec.joints])
+        if rest:
+            for jname, v in rest.items():
+                if jname in {j.name for j in spec.joints}:
+                    x = r.number(v, f"{path}.rest.{jname}")
+                    if x is not None:
+                        spec.rest[jname] = x
+    _check_tree(r, spec, path)
+    return spec
+
+
+def _read_bones_joints(r: _Reader, sk, path) -> SkeletonSpec | None:
+    bones_doc = r.sequence(sk["bones"], f"{path}.bones", min_len=1)
+    if bones_doc is None:
+        return None
+    bones: list[str] = []
+    for i, b in enumerate(bones_doc):
+        name = r.string(b, f"{path}.bones[{i}]")
+        if name is None:
+            continue
+        if name in bones:
+            r.add(f"{path}.bones[{i}]", f"duplicate bone name '{name}'", "duplicate")
+            continue
+        bones.append(name)
+    joints: list[JointSpec] = []
+    joints_doc = _get(sk, "joints")
+    if joints_doc is _MISSING:
+        joints_doc = []
+    joints_doc = r.sequence(joints_doc, f"{path}.joints") or []
+    names: list[str] = []
+    for i, jd in enumerate(joints_doc):
+        jp = f"{path}.joints[{i}]"
+        j = r.mapping(jd, jp, JOINT_KEYS, required=("name", "type", "parent", "child"))
+        if j is None:
+            continue
+        name = r.string(_get(j, "name"), f"{jp}.name")
+        if name in names:
+            r.add(f"{jp}.name", f"duplicate joint name '{name}'", "duplicate")
+        names.append(name)
+        jtype = r.string(_get(j, "type"), f"{jp}.type", choices=JOINT_TYPES)
+        parent = r.reference(r.string(_get(j, "parent"), f"{jp}.parent"), f"{jp}.parent", bones, "bone")
+        child = r.reference(r.string(_get(j, "child"), f"{jp}.child"), f"{jp}.child", bones, "bone")
+        xyz, rpy = np.zeros(3), np.zeros(3)
+        origin = _get(j, "origin")
+        if origin is not _MISSING:
+            o = r.mapping(origin, f"{jp}.origin", ("xyz", "rpy"))
+            if o is not None:
+                xyz = r.vector(_get(o, "xyz"), f"{jp}.origin.xyz", default=[0, 0, 0])
+                rpy = r.vector(_get(o, "rpy"), f"{jp}.origin.rpy", default=[0, 0, 0])
+        axis = r.vector(_get(j, "axis"), f"{jp}.axis", default=[1, 0, 0], nonzero=True)
+        lower, upper = -math.inf, math.inf
+        limit = _get(j, "limit")
+        if limit is not _MISSING:
+            lim = r.mapping(limit, f"{jp}.limit", ("lower", "upper"))
+            if lim is not None:
+                lower = r.number(_get(lim, "lower"), f"{jp}.limit.lower", default=-math.inf)
+                upper = r.number(_get(lim, "upper"), f"{jp}.limit.upper", default=math.inf)
+                if lower is not None and upper is not None and lower > upper:
+                    r.add(f"{jp}.limit", f"expected lower <= upper, found {lower} > {upper}", "value")
+        elif jtype in ("revolute", "prismatic"):
+            pass  # URDF requires limits for these; a scene may leave them open
+        mimic, mult, off = None, 1.0, 0.0
+        mim = _get(j, "mimic")
+        if mim is not _MISSING:
+            m = r.mapping(mim, f"{jp}.mimic", ("joint", "multiplier", "offset"), required=("joint",))
+            if m is not None:
+                mimic = r.string(_get(m, "joint"), f"{jp}.mimic.joint")
+                mult = r.number(_get(m, "multiplier"), f"{jp}.mimic.multiplier", default=1.0)
+                off = r.number(_get(m, "offset"), f"{jp}.mimic.offset", default=0.0)
+        if _any_none(name, jtype, parent, child, xyz, rpy, axis, lower, upper, mult, off):
+            continue
+        joints.append(JointSpec(name, jtype, parent, child, xyz, rpy, axis / np.linalg.norm(axis),
+                                lower, upper, mimic, mult, off))
+    # mimic references, once all names are known
+    jnames = [j.name for j in joints]
+    for i, j in enumerate(joints):
+        if j.mimic is not None:
+            if j.mimic not in jnames:
+                r.add(f"{path}.joints[{i}].mimic.joint",
+                      f"unknown joint '{j.mimic}'{suggest(j.mimic, jnames)}", "reference")
+            elif j.mimic == j.name:
+                r.add(f"{path}.joints[{i}].mimic.joint", "a joint cannot mimic itself", "value")
+    return SkeletonSpec(bones, joints)
+
+
+def _check_tree(r: _Reader, spec: SkeletonSpec, path: str):
+    """One root, each bone the child of at most one joint, no cycles, no chained mimics."""
+    parent_of: dict[str, str] = {}
+    for i, j in enumerate(spec.joints):
+        if j.child in parent_of:
+            r.add(f"{path}.joints[{i}].child",
+                  f"bone '{j.child}' is already the child of another joint", "structure")
+        parent_of[j.child] = j.parent
+    roots = [b for b in spec.bones if b not in parent_of]
+    if len(roots) != 1:
+        r.add(path, f"expected one root bone (a bone that is no joint's child), found "
+              f"{len(roots)}: {roots[:5]}", "structure")
+    for b in spec.bones:
+        seen, cur = set(), b
+        while cur in parent_of:
+            if cur in seen:
+                r.add(path, f"the joints form a cycle through bone '{b}'", "structure")
+                return
+            seen.add(cur)
+            cur = parent_of[cur]
+    by_name = {j.name: j for j in spec.joints}
+    for i, j in enumerate(spec.joints):
+        if j.mimic and j.mimic in by_name and by_name[j.mimic].mimic:
+            r.add(f"{path}.joints[{i}].mimic.joint",
+                  f"joint '{j.mimic}' is itself a mimic; chained mimics are not supported", "structure")
+
+
+MUSCLE_KEYS = ("name", "nodes", "segments", "node_mass", "pretension", "belly", "tendon",
+               "mesh", "range")
+NODE_KEYS = ("position", "bone", "bones", "dynamic", "anchor")
+SEGMENT_KEYS = ("stiffness", "damping", "tendon")
+MESH_KEYS = ("profile", "file", "belly_radius", "tendon_radius", "rings", "sides")
+
+
+def _spring(r, doc, path, default):
+    if doc is _MISSING:
+        return default
+    d = r.mapping(doc, path, ("stiffness", "damping"))
+    if d is None:
+        return default
+    k = r.number(_get(d, "stiffness"), f"{path}.stiffness", default=default[0], positive=True)
+    c = r.number(_get(d, "damping"), f"{path}.damping", default=default[1], minimum=0.0)
+    return (k if k is not None else default[0], c if c is not None else default[1])
+
+
+def read_muscle(r: _Reader, doc, path, bones, base_dir) -> MuscleSpec | None:
+    m = r.mapping(doc, path, MUSCLE_KEYS, required=("name", "nodes"))
+    if m is None:
+        return None
+    name = r.string(_get(m, "name"), f"{path}.name")
+    belly = _spring(r, _get(m, "belly"), f"{path}.belly", (5.0, 0.01))
+    tendon = _spring(r, _get(m, "tendon"), f"{path}.tendon", (5.0e3, 0.01))
+    nodes_doc = r.sequence(_get(m, "nodes"), f"{path}.nodes", min_len=2) if "nodes" in m else None
+    nodes: list[NodeSpec] = []
+    if nodes_doc is not None:
+        last = len(nodes_doc) - 1
+        for i, nd in enumerate(nodes_doc):
+            node = _read_node(r, nd, f"{path}.nodes[{i}]", bones, end=(i in (0, last)))
+            if node is not None:
+                nodes.append(node)
+    segs: list[SegmentSpec] = []
+    n_seg = max(len(nodes_doc or []) - 1, 0)
+    seg_doc = _get(m, "segments")
+    if seg_doc is _MISSING:
+        segs = [SegmentSpec(belly[0], belly[1], False) for _ in range(n_seg)]
+    else:
+        seg_list = r.sequence(seg_doc, f"{path}.segments")
+        if seg_list is not None and len(seg_list) != n_seg:
+            r.add(f"{path}.segments", f"expected one entry per segment ({n_seg} for "
+                  f"{n_seg + 1} nodes), found {len(seg_list)}", "length")
+        for i, sd in enumerate(seg_list or []):
+            sp = f"{path}.segments[{i}]"
+            s = r.mapping(sd, sp, SEGMENT_KEYS)
+            if s is None:
+                continue
+            is_tendon = r.boolean(_get(s, "tendon"), f"{sp}.tendon", False)
+            base = tendon if is_tendon else belly
+            k = r.number(_get(s, "stiffness"), f"{sp}.stiffness", default=base[0], positive=True)
+            c = r.number(_get(s, "damping"), f"{sp}.damping", default=base[1], minimum=0.0)
+            segs.append(SegmentSpec(k if k is not None else base[0],
+                                    c if c is not None else base[1], is_tendon))
+    mass = r.number(_get(m, "node_mass"), f"{path}.node_mass", default=0.01, positive=True)
+    pre = r.number(_get(m, "pretension"), f"{path}.pretension", default=1.0, minimum=0.0)
+    mesh = _read_mesh(r, _get(m, "mesh"), f"{path}.mesh", base_dir)
+    short, longer = 0.3, 0.3
+    rng = _get(m, "range")
+    if rng is not _MISSING:
+        rd = r.mapping(rng, f"{path}.range", ("shortening", "lengthening"))
+        if rd is not None:
+            short = r.number(_get(rd, "shortening"), f"{path}.range.shortening", default=0.3,
+                             minimum=0.0, maximum=1.0)
+            longer = r.number(_get(rd, "lengthening"), f"{path}.range.lengthening", default=0.3,
+                              minimum=0.0)
+    if nodes and len(nodes) == len(nodes_doc or []):
+        seg_len = np.linalg.norm(np.diff([n.position for n in nodes], axis=0), axis=1)
+        for i in np.flatnonzero(seg_len < 1e-9):
+            r.add(f"{path}.nodes[{i + 1}].position", f"coincides with nodes[{i}] at rest; "
+                  "a segment needs a non-zero rest length", "value")
+        if not any(n.dynamic for n in nodes) and len(nodes) > 2:
+            pass  # a fully kinematic line is allowed (it is then only measured)
+    if _any_none(name, mass, pre, mesh, short, longer) or nodes_doc is None:
+        return None
+    if len(nodes) != len(nodes_doc) or len(segs) != n_seg:
+        return None
+    return MuscleSpec(name, nodes, segs, mass, pre, mesh, short, longer)
+
+
+def _read_node(r, doc, path, bones, end) -> NodeSpec | None:
+    n = r.mapping(doc, path, NODE_KEYS, required=("position",))
+    if n is None:
+        return None
+    pos = r.vector(_get(n, "position"), f"{path}.position")
+    weights: dict[str, float] = {}
+    if ("bone" in n) == ("bones" in n):
+        r.add(path, "expected exactly one of 'bone' (one bone) or 'bones' (bone: weight mapping)",
+              "structure")
+    elif "bone" in n:
+        b = r.reference(r.string(n["bone"], f"{path}.bone"), f"{path}.bone", bones, "bone")
+        if b is not None:
+            weights = {b: 1.0}
+    else:
+        bw = r.mapping(n["bones"], f"{path}.bones", bones)
+        if bw is not None:
+            if not bw:
+                r.add(f"{path}.bones", "expected at least one bone: weight entry", "length")
+            for b, w in bw.items():
+                if b in bones:
+                    x = r.number(w, f"{path}.bones.{b}", minimum=0.0)
+                    if x is not None:
+                        weights[b] = x
+            total = sum(weights.values())
+            if bw and total <= 0:
+                r.add(f"{path}.bones", "expected weights with a positive sum, found "
+                      f"{total}", "value")
+                weights = {}
+            else:
+                weights = {b: w / total for b, w in weights.items() if w > 0}
+    dynamic = r.boolean(_get(n, "dynamic"), f"{path}.dynamic", not end)
+    anchor = r.number(_get(n, "anchor"), f"{path}.anchor", default=0.0, minimum=0.0)
+    if pos is None or not weights or anchor is None:
+        return None
+    return NodeSpec(pos, weights, dynamic, anchor)
+
+
+def _read_mesh(r, doc, path, base_dir) -> MeshSpec | None:
+    if doc is _MISSING:
+        return MeshSpec()
+    m = r.mapping(doc, path, MESH_KEYS)
+    if m is None:
+        return None
+    if "profile" in m and "file" in m:
+        r.add(path, "expected one of 'profile' or 'file', found both", "structure")
+        return None
+    spec = MeshSpec()
+    if "file" in m:
+        name = r.string(m["file"], f"{path}.file")
+        if name is None:
+            return None
+        file = name if os.path.isabs(name) else os.path.join(base_dir, name)
+        if not os.path.isfile(file):
+            r.add(f"{path}.file", f"file not found: '{name}'", "file")
+            return None
+        ext = os.path.splitext(file)[1].lower()
+        if ext not in (".obj", ".stl", ".ply"):
+            r.add(f"{path}.file", f"expected an .obj, .stl or .ply file, found '{ext}'", "value")
+            return None
+        spec.profile, spec.file = None, file
+    else:
+        spec.profile = r.string(_get(m, "profile"), f"{path}.profile", default="fusiform",
+                                choices=MESH_PROFILES)
+    spec.belly_radius = r.number(_get(m, "belly_radius"), f"{path}.belly_radius",
+                                 default=spec.belly_radius, positive=True)
+    spec.tendon_radius = r.number(_get(m, "tendon_radius"), f"{path}.tendon_radius",
+                                  default=spec.tendon_radius, positive=True)
+    spec.rings = r.number(_get(m, "rings"), f"{path}.rings", default=spec.rings, integer=True,
+                          minimum=2, maximum=4096)
+    spec.sides = r.number(_get(m, "sides"), f"{path}.sides", default=spec.sides, integer=True,
+                          minimum=3, maximum=4096)
+    if _any_none(spec.belly_radius, spec.tendon_radius, spec.rings, spec.sides):
+        return None
+    return spec
+
+
+FIELD_KEYS = ("name", "shape", "effect", "bone", "centre", "radii", "radius", "half_length",
+              "rpy", "strength", "influence", "muscles")
+
+
+def read_field(r: _Reader, doc, path, bones, muscles) -> FieldSpec | None:
+    f = r.mapping(doc, path, FIELD_KEYS, required=("name", "shape", "effect", "bone", "centre"))
+    if f is None:
+        return None
+    name = r.string(_get(f, "name"), f"{path}.name")
+    shape = r.string(_get(f, "shape"), f"{path}.shape", choices=FIELD_SHAPES)
+    effect = r.string(_get(f, "effect"), f"{path}.effect", choices=FIELD_EFFECTS)
+    bone = r.reference(r.string(_get(f, "bone"), f"{path}.bone"), f"{path}.bone", bones, "bone")
+    centre = r.vector(_get(f, "centre"), f"{path}.centre")
+    rpy = r.vector(_get(f, "rpy"), f"{path}.rpy", default=[0, 0, 0])
+    radii = None
+    if shape == "capsule":
+        for bad in ("radii",):
+            if bad in f:
+                r.add(f"{path}.{bad}", "a capsule takes 'radius' and 'half_length', not 'radii'",
+                      "structure")
+        rad = r.number(_get(f, "radius"), f"{path}.radius", positive=True)
+        half = r.number(_get(f, "half_length"), f"{path}.half_length", minimum=0.0)
+        if "radius" not in f:
+            r.add(f"{path}.radius", "missing required key 'radius' for a capsule", "missing_key")
+        if "half_length" not in f:
+            r.add(f"{path}.half_length", "missing required key 'half_length' for a capsule",
+                  "missing_key")
+        if rad is not None and half is not None:
+            radii = np.array([rad, rad, half])
+    elif shape is not None:
+        for bad in ("radius", "half_length"):
+            if bad in f:
+                r.add(f"{path}.{bad}", f"an {shape} takes 'radii', not '{bad}'", "structure")
+        if "radii" not in f:
+            r.add(f"{path}.radii", f"missing required key 'radii' for an {shape}", "missing_key")
+        else:
+            radii = r.vector(f["radii"], f"{path}.radii")
+            if radii is not None and np.any(radii <= 0):
+                r.add(f"{path}.radii", f"expected three radii > 0, found {radii.tolist()}", "value")
+                radii = None
+    strength = r.number(_get(f, "strength"), f"{path}.strength", default=1.0e4, positive=True)
+    influence = r.number(_get(f, "influence"), f"{path}.influence", default=0.005, positive=True)
+    targets = None
+    if "muscles" in f:
+        lst = r.sequence(f["muscles"], f"{path}.muscles", min_len=1)
+        if lst is not None:
+            targets = []
+            for i, mn in enumerate(lst):
+                ref = r.reference(r.string(mn, f"{path}.muscles[{i}]"), f"{path}.muscles[{i}]",
+                                  muscles, "muscle")
+                if ref is not None:
+                    targets.append(ref)
+    if _any_none(name, shape, effect, bone, centre, rpy, radii, strength, influence):
+        return None
+    return FieldSpec(name, shape, effect, bone, centre, rpy, radii, strength, influence, targets)
+
+
+SOLVER_KEYS = ("mode", "tolerance", "max_iterations", "time_step", "max_gap", "gravity")
+
+
+def read_solver(r: _Reader, doc, path) -> SolverSpec | None:
+    s = SolverSpec()
+    if doc is _MISSING:
+        return s
+    d = r.mapping(doc, path, SOLVER_KEYS)
+    if d is None:
+        return None
+    s.mode = r.string(_get(d, "mode"), f"{path}.mode", default=s.mode, choices=SOLVER_MODES)
+    s.tolerance = r.number(_get(d, "tolerance"), f"{path}.tolerance", default=s.tolerance,
+                           positive=True)
+    s.max_iterations = r.number(_get(d, "max_iterations"), f"{path}.max_iterations",
+                                default=s.max_iterations, integer=True, minimum=1, maximum=10000)
+    s.time_step = r.number(_get(d, "time_step"), f"{path}.time_step", default=s.time_step,
+                           positive=True, maximum=1.0)
+    s.max_gap = r.number(_get(d, "max_gap"), f"{path}.max_gap", default=s.max_gap, positive=True)
+    g = _get(d, "gravity")
+    s.gravity = None if g is None or g is _MISSING else r.vector(g, f"{path}.gravity")
+    if _any_none(s.mode, s.tolerance, s.max_iterations, s.time_step, s.max_gap):
+        return None
+    return s
+
+
+TOP_KEYS = ("frame_id", "skeleton", "muscles", "fields", "solver")
+
+
+def read_scene(doc: Any, base_dir: str = ".", source: str | None = None) -> SceneSpec:
+    """Validate a parsed scene document and return its typed description.
+
+    Raises :class:`SceneError` listing every problem found.
+    """
+    r = _Reader()
+    top = r.mapping(doc, "", TOP_KEYS, required=("skeleton", "muscles"))
+    if top is None:
+        raise SceneError(r.problems, source)
+    frame_id = r.string(_get(top, "frame_id"), "frame_id", default="world")
+    skeleton = read_skeleton(r, top["skeleton"], "skeleton", base_dir) if "skeleton" in top else None
+    bones = skeleton.bones if skeleton else []
+    muscles: list[MuscleSpec] = []
+    mdoc = r.sequence(_get(top, "muscles"), "muscles", min_len=1) if "muscles" in top else None
+    names: list[str] = []
+    for i, md in enumerate(mdoc or []):
+        m = read_muscle(r, md, f"muscles[{i}]", bones, base_dir)
+        mname = md.get("name") if isinstance(md, dict) else None
+        if isinstance(mname, str):
+            if mname in names:
+                r.add(f"muscles[{i}].name", f"duplicate muscle name '{mname}'", "duplicate")
+            names.append(mname)
+        if m is not None:
+            muscles.append(m)
+    fields: list[FieldSpec] = []
+    fdoc = _get(top, "fields")
+    fnames: list[str] = []
+    for i, fd in enumerate(r.sequence(fdoc, "fields") or [] if fdoc is not _MISSING else []):
+        f = read_field(r, fd, f"fields[{i}]", bones, names)
+        if f is not None:
+            if f.name in fnames:
+                r.add(f"fields[{i}].name", f"duplicate field name '{f.name}'", "duplicate")
+            fnames.append(f.name)
+            fields.append(f)
+    solver = read_solver(r, _get(top, "solver"), "solver")
+    if r.problems:
+        raise SceneError(r.problems, source)
+    return SceneSpec(frame_id, skeleton, muscles, fields, solver, source)
+
+
+def load_scene_text(text: str, base_dir: str = ".", source: str | None = None) -> SceneSpec:
+    """Parse YAML text (``yaml.safe_load`` only) and validate it."""
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise SceneError([Problem(where, f"invalid YAML: {problem}", "syntax")], source) from None
+    return read_scene(doc, base_dir, source)
+
+
+def load_scene_file(path: str | os.PathLike) -> SceneSpec:
+    """Read and validate a scene file; relative paths inside resolve against its folder."""
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read()
+    except OSError as exc:
+        raise SceneError([Problem("", f"cannot read scene file: {exc.strerror}", "file")],
+                         path) from None
+    return load_scene_text(text, os.path.dirname(os.path.abspath(path)), path)

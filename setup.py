@@ -1,0 +1,34 @@
+"""ament_python / setuptools packaging for muscle_ros.
+
+Versions are pinned in requirements.txt (the virtual-environment path); a
+colcon build on a ROS 2 Jazzy install takes its dependencies from package.xml.
+"""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "muscle_ros"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    package_data={package_name: ["config/*.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", sorted(glob("config/*.yaml"))),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="muscle_ros maintainers",
+    maintainer_email="maintainers@muscle-ros.org",
+    description="Real-time muscle deformation node for ROS 2 Jazzy",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "muscle_node = muscle_ros.ros.node:main",
+            "muscle-ros = muscle_ros.cli:main",
+        ],
+    },
+)
