@@ -232,6 +232,8 @@ class _Reader:
     def reference(self, name, path, known, what):
         if name is None:
             return None
+        if known is None:           # the list itself failed to load: do not pile on
+            return name
         if name not in known:
             self.add(path, f"unknown {what} '{name}'{suggest(name, known)}", "reference")
             return None
@@ -495,12 +497,13 @@ def _read_node(r, doc, path, bones, end) -> NodeSpec | None:
         if b is not None:
             weights = {b: 1.0}
     else:
-        bw = r.mapping(n["bones"], f"{path}.bones", bones)
+        bw = r.mapping(n["bones"], f"{path}.bones", bones if bones is not None else list(
+            n["bones"]) if isinstance(n["bones"], dict) else [])
         if bw is not None:
             if not bw:
                 r.add(f"{path}.bones", "expected at least one bone: weight entry", "length")
             for b, w in bw.items():
-                if b in bones:
+                if bones is None or b in bones:
                     x = r.number(w, f"{path}.bones.{b}", minimum=0.0)
                     if x is not None:
                         weights[b] = x
@@ -653,7 +656,7 @@ def read_scene(doc: Any, base_dir: str = ".", source: str | None = None) -> Scen
         raise SceneError(r.problems, source)
     frame_id = r.string(_get(top, "frame_id"), "frame_id", default="world")
     skeleton = read_skeleton(r, top["skeleton"], "skeleton", base_dir) if "skeleton" in top else None
-    bones = skeleton.bones if skeleton else []
+    bones = skeleton.bones if skeleton else None
     muscles: list[MuscleSpec] = []
     mdoc = r.sequence(_get(top, "muscles"), "muscles", min_len=1) if "muscles" in top else None
     names: list[str] = []
