@@ -227,6 +227,8 @@ class Terms:
     grad: np.ndarray
     diag: np.ndarray
     off: np.ndarray
+    neg_diag: np.ndarray | None = None     # negative curvature of fields, kept apart
+    neg_off: np.ndarray | None = None
 
 
 def evaluate(model: LineModel, x, pred, field_pose, inertia: Inertia | None = None) -> Terms:
@@ -276,8 +278,10 @@ def evaluate(model: LineModel, x, pred, field_pose, inertia: Inertia | None = No
         energy += 0.5 * float(np.dot(w, np.einsum("ij,ij->i", dy, dy)))
         grad += w[:, None] * dy
         diag += w[:, None, None] * np.eye(3)
+    neg_diag = neg_off = None
     if model.fields.n:
-        fe, si, t, fg, fh = fieldmod.field_terms(model.fields, field_pose[0], field_pose[1], x)
+        fe, si, t, fg, fh, fn = fieldmod.field_terms(model.fields, field_pose[0],
+                                                     field_pose[1], x)
         if si is not None:
             energy += fe
             wa, wb = 1.0 - t, t
@@ -286,14 +290,32 @@ def evaluate(model: LineModel, x, pred, field_pose, inertia: Inertia | None = No
             np.add.at(diag, si, (wa * wa)[:, None, None] * fh)
             np.add.at(diag, si + 1, (wb * wb)[:, None, None] * fh)
             np.add.at(off, si, (wa * wb)[:, None, None] * fh)
-    return Terms(energy, grad, diag, off)
+            if fn.any():
+                neg_diag, neg_off = np.zeros_like(diag), np.zeros_like(off)
+                np.add.at(neg_diag, si, (wa * wa)[:, None, None] * fn)
+                np.add.at(neg_diag, si + 1, (wb * wb)[:, None, None] * fn)
+                np.add.at(neg_off, si, (wa * wb)[:, None, None] * fn)
+    return Terms(energy, grad, diag, off, neg_diag, neg_off)
 
 
 def _solve(model: LineModel, terms: Terms, free: np.ndarray, reg: np.ndarray) -> np.ndarray:
-    """Newton step: solve H dx = -g over the free nodes (fixed nodes get dx = 0)."""
+    """Newton step: solve H dx = -g over the free nodes (fixed nodes get dx = 0).
+
+    H is first the exact Hessian (with the fields' negative curvature) and, if that
+    is not positive definite (a line bent over a wall at a single node is laterally
+    unstable), the projected one, which always is."""
+    if terms.neg_diag is not None:
+        dx = _solve_with(model, terms.grad, terms.diag + terms.neg_diag,
+                         terms.off + terms.neg_off, free, reg)
+        if dx is not None:
+            return dx
+    dx = _solve_with(model, terms.grad, terms.diag, terms.off, free, reg)
+    return np.zeros_like(terms.grad) if dx is None else dx
+
+
+def _solve_with(model, grad, diag, off, free, reg):
     n = model.n_nodes
-    diag = terms.diag + reg[:, None, None] * np.eye(3)
-    off = terms.off
+    diag = diag + reg[:, None, None] * np.eye(3)
     fixed = ~free
     if fixed.any():
         diag[fixed] = np.eye(3)
@@ -304,10 +326,10 @@ def _solve(model: LineModel, terms: Terms, free: np.ndarray, reg: np.ndarray) ->
     flat = ab.reshape(-1)
     flat[model.band_d] = diag[:, _DU[:, 0], _DU[:, 1]]
     flat[model.band_o] = off.reshape(-1, 9)
-    rhs = -np.where(free[:, None], terms.grad, 0.0).reshape(-1, 1)
+    rhs = -np.where(free[:, None], grad, 0.0).reshape(-1, 1)
     _, dx, info = dpbsv(ab, rhs, lower=0, overwrite_ab=1, overwrite_b=1)
-    if info != 0:
-        return np.zeros((n, 3))
+    if info != 0 or not np.isfinite(dx).all():
+        return None
     return dx.reshape(n, 3)
 
 

@@ -136,12 +136,13 @@ def field_terms(fields: FieldSet, rot, centre, x):
     """Energy, gradient and projected Hessian blocks of all fields on all segments.
 
     x : (N, 3) node positions (m). rot, centre : from :func:`pose_fields`.
-    Returns (energy float, seg (K,) int, t (K,), grad (K, 3), hess (K, 3, 3)) for the
-    K active pairs; the point of the segment at parameter t gets ``grad`` and ``hess``.
-    ``seg`` is None when no pair is within reach.
+    Returns (energy float, seg (K,) int, t (K,), grad (K, 3), hess (K, 3, 3),
+    neg (K, 3, 3)) for the K active pairs; the point of the segment at parameter t
+    gets ``grad`` and the PSD Hessian ``hess``; ``neg`` is the negative-semidefinite
+    rest of the exact Hessian. ``seg`` is None when no pair is within reach.
     """
     if fields.pair_seg.size == 0:
-        return 0.0, None, None, None, None
+        return 0.0, None, None, None, None, None
     fi, si = fields.pair_field, fields.pair_seg
     a, b = x[si], x[si + 1]
     # bounding-sphere test in the world frame (closest point of segment to centre)
@@ -152,7 +153,7 @@ def field_terms(fields: FieldSet, rot, centre, x):
     close = ca + t0[:, None] * ab
     near = np.einsum("ij,ij->i", close, close) <= fields.reach[fi] ** 2
     if not near.any():
-        return 0.0, None, None, None, None
+        return 0.0, None, None, None, None, None
     idx = np.flatnonzero(near)
     fi, si = fi[idx], si[idx]
     R = rot[fi]
@@ -162,18 +163,19 @@ def field_terms(fields: FieldSet, rot, centre, x):
     out_t = np.empty(len(fi))
     out_g = np.empty((len(fi), 3))
     out_h = np.empty((len(fi), 3, 3))
+    out_n = np.empty((len(fi), 3, 3))
     shape = fields.shape[fi]
     codes = np.unique(shape).tolist()
     for code in codes:
         sel = slice(None) if len(codes) == 1 else np.flatnonzero(shape == code)
-        e, t, g, hh = _shape_terms(fields, code, fi[sel], R[sel], pa[sel], pb[sel])
+        e, t, g, hh, hn = _shape_terms(fields, code, fi[sel], R[sel], pa[sel], pb[sel])
         energy += e
-        out_t[sel], out_g[sel], out_h[sel] = t, g, hh
-    return energy, si, out_t, out_g, out_h
+        out_t[sel], out_g[sel], out_h[sel], out_n[sel] = t, g, hh, hn
+    return energy, si, out_t, out_g, out_h, out_n
 
 
 def _shape_terms(fields: FieldSet, code, fi, R, pa, pb):
-    """Terms of the pairs of one shape: returns (energy, t, grad (K, 3), hess (K, 3, 3))."""
+    """Terms of the pairs of one shape: (energy, t, grad (K, 3), hess, neg (K, 3, 3))."""
     radii = fields.radii[fi]
     k, h, s, repel = fields.strength[fi], fields.influence[fi], fields.scale[fi], fields.repel[fi]
     if code == CAPSULE:
@@ -210,19 +212,23 @@ def _shape_terms(fields: FieldSet, code, fi, R, pa, pb):
                 pe, p1, p2 = _wall(flag, d[m], h[m])
                 e[m], dE[m], gamma[m] = k[m] * pe, k[m] * p1 * s[m], k[m] * p2 * s[m] ** 2
         alpha = dE / rho
-    alpha = np.maximum(alpha, 0.0)                      # PSD projection
-    gamma = np.maximum(gamma, 0.0)
     m = R * inv[:, None, :]                             # R diag(inv): scaled -> world
     mn = np.einsum("kij,kj->ki", m, n)
     grad = mn * dE[:, None]
-    hess = (gamma - alpha)[:, None, None] * mn[:, :, None] * mn[:, None, :]
-    if alpha.any():
-        hess += alpha[:, None, None] * np.einsum("kij,klj->kil", m, m)
-        if code == CAPSULE:                             # no curvature along the axis inside
-            inner = np.abs(q[:, 2]) < 1e-12
-            z = R[:, :, 2]
-            hess -= (alpha * inner * inv[:, 0] ** 2)[:, None, None] * z[:, :, None] * z[:, None, :]
-    return float(e.sum()), t, grad, hess
+    gamma = np.maximum(gamma, 0.0)                      # PSD projection along n
+    mm = np.einsum("kij,klj->kil", m, m)
+    if code == CAPSULE:                                 # no curvature along the axis inside
+        inner = (np.abs(q[:, 2]) < 1e-12) * inv[:, 0] ** 2
+        z = R[:, :, 2]
+        mm = mm - inner[:, None, None] * z[:, :, None] * z[:, None, :]
+    across = mm - mn[:, :, None] * mn[:, None, :]       # the (I - n n^T) part, in x
+    hess = gamma[:, None, None] * mn[:, :, None] * mn[:, None, :] \
+        + np.maximum(alpha, 0.0)[:, None, None] * across
+    # the negative curvature of a wall is kept apart: the solver adds it when the
+    # whole system stays positive definite (fast convergence when wrapping) and
+    # drops it otherwise
+    neg = np.minimum(alpha, 0.0)[:, None, None] * across
+    return float(e.sum()), t, grad, hess, neg
 
 
 def _segment_axis_closest(pa, pb, half):

@@ -106,7 +106,7 @@ class FieldSpec:
 @dataclass
 class SolverSpec:
     mode: str = "quasi_static"
-    tolerance: float = 1e-6
+    tolerance: float = 1e-4
     max_iterations: int = 30
     time_step: float = 0.002
     max_gap: float = 0.1

@@ -1,0 +1,116 @@
+"""The ``muscle-ros`` command: check, eval, bench, demo, node.
+
+Each subcommand is a thin wrapper over the core (``muscle_ros.model``) or the
+ROS glue (``muscle_ros.ros``); ROS is imported only by the subcommands that need it.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .model.errors import SceneError
+
+
+def _scene_arg(p: argparse.ArgumentParser):
+    p.add_argument("scene", nargs="?", default=None,
+                   help="scene YAML file (default: the bundled arm scene)")
+
+
+def _resolve_scene(path):
+    from .model import bundled_scene_path
+    return path or bundled_scene_path()
+
+
+def cmd_check(args) -> int:
+    from .model.scene_file import load_scene_file
+    from .summary import scene_summary
+    path = _resolve_scene(args.scene)
+    try:
+        spec = load_scene_file(path)
+    except SceneError as exc:
+        print(exc, file=sys.stderr)
+        return 1
+    print(scene_summary(spec, path))
+    return 0
+
+
+def cmd_eval(args) -> int:
+    from .evaluate import evaluate_motion
+    try:
+        evaluate_motion(_resolve_scene(args.scene), args.motion, args.out, mode=args.mode,
+                        rate=args.rate, progress=not args.quiet)
+    except SceneError as exc:
+        print(exc, file=sys.stderr)
+        return 1
+    except (OSError, ValueError) as exc:
+        print(f"muscle-ros eval: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from .evaluate import sweep
+    try:
+        sweep(_resolve_scene(args.scene), steps=args.steps, progress=not args.quiet)
+    except SceneError as exc:
+        print(exc, file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from .bench import run_bench
+    run_bench(_resolve_scene(args.scene), postures=args.postures, quick=args.quick)
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="muscle-ros",
+        description="Real-time muscle deformation from a joint stream (ROS 2 Jazzy).")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("check", help="validate a scene file and print its summary",
+                       description="Validate a scene file; print a summary (exit 0) or "
+                                   "every problem with its document path (exit 1).")
+    _scene_arg(p)
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("eval", help="run a motion CSV through the model, write per-muscle CSV",
+                       description="MOTION.csv: optional 't' column (s) and one column per "
+                                   "joint (rad or m), one posture per row. OUT.csv: "
+                                   "t,muscle,length,elongation_min,elongation_max,volume_ratio.")
+    _scene_arg(p)
+    p.add_argument("--motion", required=True, help="input motion CSV")
+    p.add_argument("--out", required=True, help="output CSV")
+    p.add_argument("--mode", choices=("quasi_static", "dynamic"), default=None,
+                   help="override the scene's solver mode")
+    p.add_argument("--rate", type=float, default=30.0,
+                   help="posture rate (Hz) when the motion has no 't' column (default 30)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("sweep", help="sweep every joint of the scene and print muscle lengths")
+    _scene_arg(p)
+    p.add_argument("--steps", type=int, default=21, help="postures per joint (default 21)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("bench", help="measure the cost of each stage of an update")
+    _scene_arg(p)
+    p.add_argument("--postures", type=int, default=2000, help="postures to time (default 2000)")
+    p.add_argument("--quick", action="store_true", help="a short run (for smoke tests)")
+    p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("demo", help="the main job: the bundled arm scene moving")
+    _scene_arg(p)
+    p.add_argument("--steps", type=int, default=21, help="postures per joint (default 21)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep)
+
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
