@@ -77,9 +77,7 @@ class Skeleton:
                                         np.array([j.xyz for j in order]).reshape(-1, 3))
         self.lower = np.array([j.lower for j in order], dtype=np.float64)
         self.upper = np.array([j.upper for j in order], dtype=np.float64)
-        jindex = {n: i for i, n in enumerate(self.joint_names)}
-        all_joints = {j.name: j for j in spec.joints}
-        # mimic joints whose leader was pruned still follow it: keep the leader's value slot
+        # every driven joint keeps a value slot, pruned or not (a mimic may follow it)
         self.input_joints = [j.name for j in spec.joints
                              if j.type != "fixed" and j.mimic is None]
         self.input_index = {n: i for i, n in enumerate(self.input_joints)}
@@ -91,7 +89,7 @@ class Skeleton:
                 mul.append(j.multiplier)
                 off.append(j.offset)
             elif j.type == "fixed":
-                src.append(0)
+                src.append(len(self.input_joints))      # the constant 0 slot
                 mul.append(0.0)
                 off.append(0.0)
             else:
@@ -104,9 +102,9 @@ class Skeleton:
         self._rev = self.joint_kind == _REVOLUTE
         self._pri = self.joint_kind == _PRISMATIC
         self.rest = np.array([spec.rest.get(n, 0.0) for n in self.input_joints], dtype=np.float64)
+        # the input joints that move some kept bone
         self.moving_inputs = sorted({self.input_joints[s] for s, k in zip(src, self.joint_kind)
-                                     if k != _FIXED} & set(self.input_joints))
-        _ = jindex, all_joints
+                                     if k != _FIXED})
 
     @property
     def n_bones(self) -> int:
@@ -114,9 +112,7 @@ class Skeleton:
 
     def joint_values(self, q_input: np.ndarray) -> np.ndarray:
         """Input joint vector (len(input_joints),) -> per-joint values (J,), mimics applied."""
-        if self._src.size == 0:
-            return np.zeros(0)
-        return self._mul * q_input[self._src] + self._off
+        return self._mul * np.append(q_input, 0.0)[self._src] + self._off
 
     def forward(self, q_input: np.ndarray) -> np.ndarray:
         """Bone transforms in the root frame.
