@@ -173,7 +173,16 @@ class _Reader:
         ok_types = (int,) if integer else (int, float)
         if isinstance(value, bool) or not isinstance(value, ok_types):
             what = "an integer" if integer else "a number"
-            self.add(path, f"expected {what}, found {type(value).__name__} {self.found(value)}", "type")
+            hint = ""
+            if isinstance(value, str):
+                try:
+                    float(value)
+                    hint = (" (YAML reads this as text: write the exponent with a sign, "
+                            "e.g. 1.0e+4, or drop the quotes)")
+                except ValueError:
+                    pass
+            self.add(path, f"expected {what}, found {type(value).__name__} "
+                     f"{self.found(value)}{hint}", "type")
             return default if default is not _MISSING else None
         if not math.isfinite(value):
             self.add(path, f"expected a finite number, found {value}", "value")

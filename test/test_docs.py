@@ -1,0 +1,21 @@
+"""The documented examples work as documented."""
+import os
+import re
+
+from muscle_ros.model import Scene
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_scene_format_example_loads_and_moves():
+    with open(os.path.join(ROOT, "doc", "scene_format.md"), encoding="utf-8") as fh:
+        text = fh.read()
+    example = re.search(r"```yaml\n(.*?)```", text, re.S).group(1)
+    scene = Scene.from_yaml(example)
+    assert scene.muscle_names == ["brachialis"]
+    assert scene.joint_names == ["shoulder_flexion", "shoulder_abduction",
+                                 "shoulder_rotation", "elbow_flexion"]
+    rest = scene.update({})["brachialis"].length
+    flexed = scene.update({"elbow_flexion": 1.0})
+    assert flexed.residual <= scene.solver.tolerance
+    assert flexed["brachialis"].length < rest      # brachialis shortens in flexion
