@@ -42,6 +42,7 @@ import numpy as np
 from scipy.linalg.lapack import dpbsv
 
 from . import fields as fieldmod
+from . import kernels
 
 KD = 5                      # half-bandwidth of 3x3 block-tridiagonal, interleaved xyz
 SEG_EPS = 1e-6              # m: regularises zero-length segments (coincident nodes)
@@ -201,6 +202,9 @@ def compile_lines(muscles, bone_index, bone_rest, gravity, field_specs) -> LineM
 def predicted_positions(model: LineModel, bone_T: np.ndarray) -> np.ndarray:
     """Predefined behaviour: each node the weighted blend of its rest position carried by
     its bones' current transforms. bone_T : (B, 4, 4). Returns (N, 3) m."""
+    if kernels.AVAILABLE:
+        return kernels.carry_nodes(bone_T, model.pair_node, model.pair_bone, model.pair_weight,
+                                   model.pair_local, np.empty((model.n_nodes, 3)))
     T = bone_T[model.pair_bone]
     carried = np.einsum("pij,pj->pi", T[:, :3, :3], model.pair_local) + T[:, :3, 3]
     carried *= model.pair_weight[:, None]
@@ -339,14 +343,49 @@ def residual_per_muscle(model: LineModel, grad, free) -> np.ndarray:
     return np.maximum.reduceat(r, model.adr)
 
 
+_NO_INERTIA = None
+
+
 def minimise(model: LineModel, x0, free, pred, field_pose, tol, max_iter,
-             inertia: Inertia | None = None):
+             inertia: Inertia | None = None, reference: bool = False):
     """Newton minimisation of the line energy over the free nodes.
 
     x0 : (N, 3) start (fixed nodes already at their positions). Returns
     (x (N, 3), iterations, residual per muscle (M,)). Never returns non-finite
     positions: a step that would produce them is refused.
+
+    Runs the compiled kernel (:mod:`.kernels`) when numba is there, else (or with
+    ``reference=True``) the numpy reference below; both do the same arithmetic.
     """
+    if kernels.AVAILABLE and not reference:
+        return _minimise_kernel(model, x0, free, pred, field_pose, tol, max_iter, inertia)
+    return minimise_reference(model, x0, free, pred, field_pose, tol, max_iter, inertia)
+
+
+def _minimise_kernel(model, x0, free, pred, field_pose, tol, max_iter, inertia):
+    global _NO_INERTIA
+    fs = model.fields
+    n = model.n_nodes
+    if inertia is None:
+        if _NO_INERTIA is None or _NO_INERTIA[1].shape[0] != n:
+            _NO_INERTIA = (0.0, np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((max(n - 1, 0), 3)))
+        h, y, xp, up = _NO_INERTIA
+    else:
+        h, y, xp, up = inertia.h, inertia.y, inertia.x_prev, inertia.u_prev
+    rot, centre = field_pose
+    reg = 1e-9 * (model.seg_k.max(initial=1.0) + model.mass.max(initial=0.0))
+    return kernels.minimise(
+        np.ascontiguousarray(x0, dtype=np.float64), np.ascontiguousarray(free), pred,
+        model.seg_k, model.seg_ell, model.seg_c, model.mass, model.anchor, model.gravity,
+        float(h), y, xp, up,
+        np.ascontiguousarray(rot), np.ascontiguousarray(centre), fs.radii, fs.shape, fs.repel,
+        fs.strength, fs.influence, fs.scale, fs.reach, fs.minor, fs.pair_field, fs.pair_seg,
+        model.node_scale, model.adr, float(tol), int(max_iter), float(reg))
+
+
+def minimise_reference(model: LineModel, x0, free, pred, field_pose, tol, max_iter,
+                       inertia: Inertia | None = None):
+    """The numpy reference of :func:`minimise` (same arguments and results)."""
     x = x0
     terms = evaluate(model, x, pred, field_pose, inertia)
     reg = 1e-9 * (model.seg_k.max(initial=1.0) + model.mass.max(initial=0.0))

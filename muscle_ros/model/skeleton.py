@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from . import kernels
 from .scene_file import SkeletonSpec
 from .transforms import axis_angle_matrix, homogeneous, rpy_matrix
 
@@ -121,6 +122,15 @@ class Skeleton:
         Returns (B, 4, 4) float; the root bone is the identity.
         """
         q = self.joint_values(np.asarray(q_input, dtype=np.float64))
+        if kernels.AVAILABLE:
+            return kernels.forward_kinematics(self.joint_origin, self.joint_axis, self.joint_kind,
+                                              self.joint_parent, self.joint_child, q,
+                                              self.bone_index[self.root],
+                                              np.empty((self.n_bones, 4, 4)))
+        return self.forward_reference(q)
+
+    def forward_reference(self, q: np.ndarray) -> np.ndarray:
+        """numpy reference of :meth:`forward`, from per-joint values (J,) (mimics applied)."""
         motion = np.broadcast_to(np.eye(4), (len(q), 4, 4)).copy()
         if self._rev.any():
             motion[self._rev, :3, :3] = axis_angle_matrix(self.joint_axis[self._rev], q[self._rev])

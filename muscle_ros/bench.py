@@ -1,0 +1,171 @@
+"""``muscle-ros bench``: what an update costs, stage by stage, and how it scales.
+
+Benchmarks measure; they assert nothing. Figures are medians and spreads over
+many postures of a smooth motion, printed with the machine they ran on; every
+comparison is a ratio measured in the same run.
+"""
+from __future__ import annotations
+
+import math
+import os
+import platform
+import time
+
+import numpy as np
+
+from .model import Scene
+from .model import action_line as al
+from .model import fields as fieldmod
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}"
+
+
+def motion(scene: Scene, n: int, seed: int = 0) -> list[dict]:
+    """A smooth motion over every driven joint: sums of slow sines within the limits."""
+    rng = np.random.default_rng(seed)
+    sk = scene.skeleton
+    names = [j for j in scene.joint_names if j in sk.moving_inputs]
+    t = np.arange(n) / 100.0                      # 100 Hz samples
+    out = [dict() for _ in range(n)]
+    for name in names:
+        lo, hi = -1.0, 1.0
+        if name in sk.joint_names:
+            j = sk.joint_names.index(name)
+            lo = max(sk.lower[j], -1.5) if np.isfinite(sk.lower[j]) else -1.0
+            hi = min(sk.upper[j], 1.5) if np.isfinite(sk.upper[j]) else 1.0
+        mid, amp = (lo + hi) / 2, (hi - lo) / 2 * 0.9
+        f1, f2 = rng.uniform(0.1, 0.4, size=2)
+        p1, p2 = rng.uniform(0, 2 * math.pi, size=2)
+        q = mid + amp * (0.7 * np.sin(2 * math.pi * f1 * t + p1) + 0.3 * np.sin(2 * math.pi * f2 * t + p2))
+        for i in range(n):
+            out[i][name] = float(q[i])
+    return out
+
+
+def _stats(samples) -> str:
+    a = np.asarray(samples) * 1e6
+    return f"median {np.median(a):8.1f} us   p10 {np.percentile(a, 10):8.1f}   p90 {np.percentile(a, 90):8.1f}"
+
+
+def stage_costs(scene: Scene, postures: list[dict]) -> dict:
+    """Time kinematics / behaviours / fields / solve separately for each posture.
+
+    The solve stage is Newton minus its field evaluations (the field time inside
+    the solve is counted under fields)."""
+    lm, st = scene.lines, scene.state
+    kin, beh, fld, total, iters = [], [], [], [], []
+    field_time = [0.0]
+    orig = fieldmod.field_terms
+
+    def timed_fields(*a):
+        t0 = time.perf_counter()
+        r = orig(*a)
+        field_time[0] += time.perf_counter() - t0
+        return r
+
+    al.fieldmod.field_terms = timed_fields
+    try:
+        for p in postures:
+            t0 = time.perf_counter()
+            scene.joints.set(p)
+            bones = scene.skeleton.forward(scene.joints.values)
+            t1 = time.perf_counter()
+            pred = al.predicted_positions(lm, bones)
+            t2 = time.perf_counter()
+            pose = fieldmod.pose_fields(lm.fields, bones)
+            field_time[0] = time.perf_counter() - t2
+            x0 = np.where(st.dynamic[:, None], st.x + (pred - st.pred), pred)
+            x, it, res = al.minimise(lm, x0, st.dynamic, pred, pose, scene.solver.tolerance,
+                                     scene.solver.max_iterations)
+            t3 = time.perf_counter()
+            st.x, st.pred = x, pred
+            kin.append(t1 - t0)
+            beh.append(t2 - t1)
+            fld.append(field_time[0])
+            total.append(t3 - t0)
+            iters.append(it)
+    finally:
+        al.fieldmod.field_terms = orig
+    total = np.array(total)
+    solve = total - np.array(kin) - np.array(beh) - np.array(fld)
+    return dict(kinematics=kin, behaviours=beh, fields=fld, solve=solve, total=total,
+                iterations=np.array(iters))
+
+
+def update_costs(scene: Scene, postures: list[dict]) -> np.ndarray:
+    """Wall time of ``scene.update`` per posture (s)."""
+    out = np.empty(len(postures))
+    for i, p in enumerate(postures):
+        t0 = time.perf_counter()
+        scene.update(p)
+        out[i] = time.perf_counter() - t0
+    return out
+
+
+def synthetic_scene_yaml(n_muscles: int, nodes: int = 8, with_field: bool = True) -> str:
+    """A scene of ``n_muscles`` parallel elbow muscles around one repulsive capsule."""
+    lines = ["skeleton:", "  bones: [upper, fore]", "  joints:",
+             "    - {name: elbow, type: revolute, parent: upper, child: fore, axis: [0, -1, 0],",
+             "       limit: {lower: 0.0, upper: 2.4}}", "muscles:"]
+    for m in range(n_muscles):
+        y = 0.004 * (m - n_muscles / 2)
+        z = np.linspace(0.25, -0.10, nodes)
+        lines.append(f"  - name: m{m}")
+        lines.append("    nodes:")
+        for i, zi in enumerate(z):
+            bone = "upper" if zi > 0.02 else ("fore" if zi < -0.02 else None)
+            b = f"bone: {bone}" if bone else "bones: {upper: 0.5, fore: 0.5}"
+            lines.append(f"      - {{position: [0.03, {y:.4f}, {zi:.4f}], {b}}}")
+        lines.append("    segments: [" + ", ".join(
+            "{tendon: true}" if i in (0, nodes - 2) else "{}" for i in range(nodes - 1)) + "]")
+    if with_field:
+        lines += ["fields:", "  - {name: elbow, shape: capsule, effect: repel, bone: upper,",
+                  "     centre: [0.0, 0.0, 0.0], rpy: [1.5707963, 0, 0], radius: 0.02,",
+                  "     half_length: 1.0, strength: 1.0e+5, influence: 0.002}"]
+    return "\n".join(lines) + "\n"
+
+
+def run_bench(scene_path: str, postures: int = 2000, quick: bool = False, out=print):
+    if quick:
+        postures = min(postures, 60)
+    out(f"machine: {machine()}")
+    scene = Scene.from_file(scene_path)
+    out(f"scene {scene_path}: {len(scene.muscle_names)} muscles, {scene.lines.n_nodes} nodes, "
+        f"{scene.lines.fields.n} fields, {len(scene.lines.fields.pair_seg)} field-segment pairs")
+    mot = motion(scene, postures)
+    update_costs(scene, mot[: min(50, postures)])           # warm up
+    c = stage_costs(scene, mot)
+    out(f"\naction-line update, quasi-static, warm start, {postures} postures at 100 Hz:")
+    for k in ("kinematics", "behaviours", "fields", "solve", "total"):
+        out(f"  {k:11s} {_stats(c[k])}")
+    it = c["iterations"]
+    out(f"  Newton iterations per posture: median {np.median(it):.0f}, p90 "
+        f"{np.percentile(it, 90):.0f}, max {it.max()}")
+    u = update_costs(scene, mot)
+    out(f"  Scene.update {_stats(u)}")
+    out("  calibration (DESIGN.md, measured on this machine kind): OpenSim arm26 six wrapped "
+        "paths ~61 us/posture; MuJoCo six tendons ~2.2 us")
+
+    out("\nscaling: cost per posture versus total node count (synthetic elbow muscles, 8 nodes each)")
+    counts = [1, 2, 5, 10, 20, 50, 100, 200] if not quick else [1, 5]
+    base = None
+    out(f"  {'muscles':>7s} {'nodes':>6s} {'median us':>10s} {'us/node':>8s} {'x 1 muscle':>10s}")
+    for n in counts:
+        sc = Scene.from_yaml(synthetic_scene_yaml(n))
+        mot_n = motion(sc, max(postures // 4, 20), seed=1)
+        update_costs(sc, mot_n[:10])
+        med = float(np.median(update_costs(sc, mot_n)))
+        base = base or med
+        out(f"  {n:7d} {sc.lines.n_nodes:6d} {med * 1e6:10.1f} {med * 1e6 / sc.lines.n_nodes:8.2f} "
+            f"{med / base:10.2f}")

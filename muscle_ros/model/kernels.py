@@ -1,0 +1,533 @@
+"""Compiled kernels for the action-line hot path (numba).
+
+Measured on this machine kind: the numpy implementation in
+:mod:`.action_line` spends ~1.4 ms per posture on a 10-muscle scene, almost all
+of it in per-call overhead of ~40 small numpy operations per Newton iteration
+and LAPACK call overhead. These kernels do the same arithmetic in loops: energy,
+gradient and Hessian blocks of springs, dampers, gravity, anchors, inertia and
+force fields; a block-tridiagonal Cholesky (3x3 blocks) in place of ``dpbsv``;
+and the whole Newton loop with its line search, in one call per posture.
+
+They are checked against the numpy reference (``action_line.evaluate`` and
+``dpbsv``) in the tests. Without numba the core falls back to the reference.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:
+    import numba
+    njit = numba.njit(cache=True, fastmath=False, nogil=True)
+    AVAILABLE = True
+except ImportError:          # the numpy reference path is used instead
+    AVAILABLE = False
+
+    def njit(f):
+        return f
+
+SEG_EPS = 1e-6
+CENTRE_EPS = 1e-9
+ELLIPSOID, METABALL, CAPSULE = 0, 1, 2
+
+
+@njit
+def _wall(repel, d, h):
+    """Wall profile Phi(d), Phi'(d), Phi''(d) (see fields.py)."""
+    if repel:
+        if d < h:
+            gap = h - d
+            return 0.5 * gap * gap, -gap, 1.0
+        return 0.0, 0.0, 0.0
+    u = d / h
+    if u < 0.0:
+        u = 0.0
+    if u > 1.0:
+        u = 1.0
+    one = 1.0 - u * u
+    e = -h * h / 6.0 * one * one * one
+    if d > 0.0:
+        return e, d * one * one, one * one - 4.0 * u * u * one
+    return e, 0.0, 0.0
+
+
+@njit
+def _axis_closest(pa, pb, half):
+    """Closest point parameter t on segment pa->pb to the axis segment z in [-half, half]."""
+    d1x, d1y, d1z = pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]
+    rx, ry, rz = pa[0], pa[1], pa[2] + half
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    ee = 4.0 * half * half
+    f = rz * 2.0 * half
+    c = d1x * rx + d1y * ry + d1z * rz
+    b = d1z * 2.0 * half
+    denom = a * ee - b * b
+    t = 0.0
+    if denom > 1e-300:
+        t = min(max((b * f - c * ee) / denom, 0.0), 1.0)
+    s = (b * t + f) / max(ee, 1e-300)
+    s_cl = min(max(s, 0.0), 1.0)
+    if s_cl != s:
+        t = min(max((b * s_cl - c) / max(a, 1e-300), 0.0), 1.0)
+    z = pa[2] + t * d1z
+    u = min(max(z, -half), half)
+    return t, u
+
+
+@njit
+def terms(x, pred, seg_k, seg_ell, seg_c, mass, anchor, gravity,
+          h, y, x_prev, u_prev,
+          rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
+          pair_field, pair_seg,
+          grad, diag, off, ndiag, noff):
+    """Energy of all lines at x; fills grad (N,3), diag (N,3,3), off (N-1,3,3) and the
+    fields' negative curvature ndiag/noff. h > 0 adds backward-Euler inertia and
+    dampers. Returns (energy, has_negative_curvature)."""
+    n = x.shape[0]
+    grad[:] = 0.0
+    diag[:] = 0.0
+    off[:] = 0.0
+    energy = 0.0
+    hs = np.empty((3, 3))
+    for s in range(n - 1):
+        k = seg_k[s]
+        c = seg_c[s] if h > 0.0 else 0.0
+        if k == 0.0 and c == 0.0:
+            continue
+        dx0 = x[s + 1, 0] - x[s, 0]
+        dx1 = x[s + 1, 1] - x[s, 1]
+        dx2 = x[s + 1, 2] - x[s, 2]
+        L = math.sqrt(dx0 * dx0 + dx1 * dx1 + dx2 * dx2 + SEG_EPS * SEG_EPS)
+        u0, u1, u2 = dx0 / L, dx1 / L, dx2 / L
+        st = L - seg_ell[s]
+        f = k * st
+        energy += 0.5 * k * st * st
+        trans = max(f, 0.0) / L
+        u = (u0, u1, u2)
+        for i in range(3):
+            g = f * u[i]
+            grad[s, i] -= g
+            grad[s + 1, i] += g
+            for j in range(3):
+                hs[i, j] = (k - trans) * u[i] * u[j] + (trans if i == j else 0.0)
+        if c > 0.0:
+            up0, up1, up2 = u_prev[s, 0], u_prev[s, 1], u_prev[s, 2]
+            ddot = (up0 * ((x[s + 1, 0] - x_prev[s + 1, 0]) - (x[s, 0] - x_prev[s, 0]))
+                    + up1 * ((x[s + 1, 1] - x_prev[s + 1, 1]) - (x[s, 1] - x_prev[s, 1]))
+                    + up2 * ((x[s + 1, 2] - x_prev[s + 1, 2]) - (x[s, 2] - x_prev[s, 2])))
+            rate = ddot * c / h
+            energy += 0.5 * rate * ddot
+            up = (up0, up1, up2)
+            for i in range(3):
+                grad[s, i] -= rate * up[i]
+                grad[s + 1, i] += rate * up[i]
+                for j in range(3):
+                    hs[i, j] += c / h * up[i] * up[j]
+        for i in range(3):
+            for j in range(3):
+                diag[s, i, j] += hs[i, j]
+                diag[s + 1, i, j] += hs[i, j]
+                off[s, i, j] -= hs[i, j]
+    gravity_on = gravity[0] != 0.0 or gravity[1] != 0.0 or gravity[2] != 0.0
+    for a in range(n):
+        if gravity_on:
+            m = mass[a]
+            energy -= m * (x[a, 0] * gravity[0] + x[a, 1] * gravity[1] + x[a, 2] * gravity[2])
+            for i in range(3):
+                grad[a, i] -= m * gravity[i]
+        ka = anchor[a]
+        if ka > 0.0:
+            for i in range(3):
+                d = x[a, i] - pred[a, i]
+                energy += 0.5 * ka * d * d
+                grad[a, i] += ka * d
+                diag[a, i, i] += ka
+        if h > 0.0:
+            w = mass[a] / (h * h)
+            for i in range(3):
+                d = x[a, i] - y[a, i]
+                energy += 0.5 * w * d * d
+                grad[a, i] += w * d
+                diag[a, i, i] += w
+    has_neg = False
+    if pair_seg.shape[0] > 0:
+        ndiag[:] = 0.0
+        noff[:] = 0.0
+        energy += _fields(x, rot, centre, radii, shape, repel, strength, influence, scale,
+                          reach, minor, pair_field, pair_seg, grad, diag, off, ndiag, noff)
+        for a in range(ndiag.shape[0]):
+            if ndiag[a, 0, 0] != 0.0 or ndiag[a, 1, 1] != 0.0 or ndiag[a, 2, 2] != 0.0:
+                has_neg = True
+                break
+    return energy, has_neg
+
+
+@njit
+def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
+            pair_field, pair_seg, grad, diag, off, ndiag, noff):
+    energy = 0.0
+    pa = np.empty(3)
+    pb = np.empty(3)
+    q = np.empty(3)
+    inv = np.empty(3)
+    mn = np.empty(3)
+    mm = np.empty((3, 3))
+    hp = np.empty((3, 3))
+    hn = np.empty((3, 3))
+    for p in range(pair_seg.shape[0]):
+        f = pair_field[p]
+        s = pair_seg[p]
+        # bounding-sphere test, world frame
+        ab2 = 0.0
+        cab = 0.0
+        for i in range(3):
+            abi = x[s + 1, i] - x[s, i]
+            ab2 += abi * abi
+            cab += (x[s, i] - centre[f, i]) * abi
+        t0 = 0.0
+        if ab2 > 1e-300:
+            t0 = min(max(-cab / ab2, 0.0), 1.0)
+        dist2 = 0.0
+        for i in range(3):
+            ci = x[s, i] - centre[f, i] + t0 * (x[s + 1, i] - x[s, i])
+            dist2 += ci * ci
+        if dist2 > reach[f] * reach[f]:
+            continue
+        # local frame: p = R^T (x - c)
+        for i in range(3):
+            va = 0.0
+            vb = 0.0
+            for j in range(3):
+                va += rot[f, j, i] * (x[s, j] - centre[f, j])
+                vb += rot[f, j, i] * (x[s + 1, j] - centre[f, j])
+            pa[i] = va
+            pb[i] = vb
+        code = shape[f]
+        if code == CAPSULE:
+            for i in range(3):
+                inv[i] = 1.0 / radii[f, 0]
+            t, axial = _axis_closest(pa, pb, radii[f, 2])
+            for i in range(3):
+                q[i] = (pa[i] + t * (pb[i] - pa[i])) * inv[i]
+            q[2] -= axial * inv[0]
+        else:
+            for i in range(3):
+                inv[i] = 1.0 / radii[f, i]
+            dq2 = 0.0
+            qd = 0.0
+            for i in range(3):
+                dqi = (pb[i] - pa[i]) * inv[i]
+                dq2 += dqi * dqi
+                qd += pa[i] * inv[i] * dqi
+            t = 0.0
+            if dq2 > 1e-300:
+                t = min(max(-qd / dq2, 0.0), 1.0)
+            for i in range(3):
+                q[i] = (pa[i] + t * (pb[i] - pa[i])) * inv[i]
+        rho = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
+        if rho < CENTRE_EPS:
+            for i in range(3):
+                q[i] = minor[f, i] * CENTRE_EPS
+            rho = CENTRE_EPS
+        k = strength[f]
+        hh = influence[f]
+        sc = scale[f]
+        if code == METABALL:
+            rr = 1.0 + hh / sc
+            one = max(1.0 - (rho / rr) ** 2, 0.0)
+            sign = (0.5 if repel[f] else -0.5) * k * sc * sc
+            e = sign * one * one * one
+            alpha = sign * (-3.0 * one * one) * 2.0 / (rr * rr)
+            gamma = alpha + sign * (6.0 * one) * 4.0 * rho * rho / rr ** 4
+            dE = alpha * rho
+        else:
+            pe, p1, p2 = _wall(repel[f], sc * (rho - 1.0), hh)
+            e = k * pe
+            dE = k * p1 * sc
+            gamma = k * p2 * sc * sc
+            alpha = dE / rho
+        if e == 0.0 and dE == 0.0 and gamma == 0.0 and alpha == 0.0:
+            continue
+        energy += e
+        gamma = max(gamma, 0.0)
+        # m = R diag(inv); mn = m n; mm = m m^T
+        for i in range(3):
+            acc = 0.0
+            for j in range(3):
+                acc += rot[f, i, j] * inv[j] * q[j] / rho
+            mn[i] = acc
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for l in range(3):
+                    acc += rot[f, i, l] * rot[f, j, l] * inv[l] * inv[l]
+                mm[i, j] = acc
+        if code == CAPSULE and abs(q[2]) < 1e-12:
+            for i in range(3):
+                for j in range(3):
+                    mm[i, j] -= inv[0] * inv[0] * rot[f, i, 2] * rot[f, j, 2]
+        ap = max(alpha, 0.0)
+        an = min(alpha, 0.0)
+        for i in range(3):
+            for j in range(3):
+                across = mm[i, j] - mn[i] * mn[j]
+                hp[i, j] = gamma * mn[i] * mn[j] + ap * across
+                hn[i, j] = an * across
+        wa = 1.0 - t
+        wb = t
+        for i in range(3):
+            g = mn[i] * dE
+            grad[s, i] += wa * g
+            grad[s + 1, i] += wb * g
+            for j in range(3):
+                diag[s, i, j] += wa * wa * hp[i, j]
+                diag[s + 1, i, j] += wb * wb * hp[i, j]
+                off[s, i, j] += wa * wb * hp[i, j]
+                ndiag[s, i, j] += wa * wa * hn[i, j]
+                ndiag[s + 1, i, j] += wb * wb * hn[i, j]
+                noff[s, i, j] += wa * wb * hn[i, j]
+    return energy
+
+
+@njit
+def _chol3(a, l):
+    """Cholesky of a symmetric 3x3 ``a`` into lower ``l``; False if not positive definite."""
+    d0 = a[0, 0]
+    if not d0 > 0.0:
+        return False
+    l00 = math.sqrt(d0)
+    l10 = a[1, 0] / l00
+    l20 = a[2, 0] / l00
+    d1 = a[1, 1] - l10 * l10
+    if not d1 > 0.0:
+        return False
+    l11 = math.sqrt(d1)
+    l21 = (a[2, 1] - l20 * l10) / l11
+    d2 = a[2, 2] - l20 * l20 - l21 * l21
+    if not d2 > 0.0:
+        return False
+    l22 = math.sqrt(d2)
+    l[0, 0], l[0, 1], l[0, 2] = l00, 0.0, 0.0
+    l[1, 0], l[1, 1], l[1, 2] = l10, l11, 0.0
+    l[2, 0], l[2, 1], l[2, 2] = l20, l21, l22
+    return True
+
+
+@njit
+def block_tridiagonal_solve(diag, off, rhs, free, reg, out):
+    """Solve the SPD block-tridiagonal system for free nodes (fixed nodes: out = 0).
+
+    diag (N,3,3), off (N-1,3,3) the upper blocks A[i, i+1], rhs (N,3). ``reg`` is
+    added to the diagonal of free nodes. Returns False if not positive definite."""
+    n = diag.shape[0]
+    Ld = np.empty((n, 3, 3))
+    Lo = np.zeros((n, 3, 3))           # Lo[i] = L[i, i-1]
+    S = np.empty((3, 3))
+    yv = np.empty((n, 3))
+    for i in range(n):
+        if free[i]:
+            for r in range(3):
+                for c in range(3):
+                    S[r, c] = diag[i, r, c]
+                S[r, r] += reg
+            if i > 0 and free[i - 1]:
+                # L[i,i-1] = A[i,i-1] L[i-1,i-1]^{-T}, A[i,i-1] = off[i-1]^T
+                for r in range(3):
+                    for c in range(3):
+                        acc = off[i - 1, c, r]
+                        for k in range(c):
+                            acc -= Lo[i, r, k] * Ld[i - 1, c, k]
+                        Lo[i, r, c] = acc / Ld[i - 1, c, c]
+                for r in range(3):
+                    for c in range(3):
+                        acc = 0.0
+                        for k in range(3):
+                            acc += Lo[i, r, k] * Lo[i, c, k]
+                        S[r, c] -= acc
+            else:
+                Lo[i, :, :] = 0.0
+            if not _chol3(S, Ld[i]):
+                return False
+        else:
+            Ld[i, :, :] = 0.0
+            for r in range(3):
+                Ld[i, r, r] = 1.0
+            Lo[i, :, :] = 0.0
+    # forward: L y = b
+    for i in range(n):
+        for r in range(3):
+            acc = rhs[i, r] if free[i] else 0.0
+            if i > 0:
+                for k in range(3):
+                    acc -= Lo[i, r, k] * yv[i - 1, k]
+            for k in range(r):
+                acc -= Ld[i, r, k] * yv[i, k]
+            yv[i, r] = acc / Ld[i, r, r]
+    # backward: L^T x = y
+    for i in range(n - 1, -1, -1):
+        for r in range(2, -1, -1):
+            acc = yv[i, r]
+            if i < n - 1:
+                for k in range(3):
+                    acc -= Lo[i + 1, k, r] * out[i + 1, k]
+            for k in range(r + 1, 3):
+                acc -= Ld[i, k, r] * out[i, k]
+            out[i, r] = acc / Ld[i, r, r]
+        if not free[i]:
+            out[i, :] = 0.0
+    for i in range(n):
+        for r in range(3):
+            if not math.isfinite(out[i, r]):
+                return False
+    return True
+
+
+@njit
+def _residual(grad, free, node_scale, adr, res):
+    m = adr.shape[0]
+    n = grad.shape[0]
+    worst = 0.0
+    for k in range(m):
+        stop = adr[k + 1] if k + 1 < m else n
+        r = 0.0
+        for a in range(adr[k], stop):
+            if free[a]:
+                g = math.sqrt(grad[a, 0] ** 2 + grad[a, 1] ** 2 + grad[a, 2] ** 2) / node_scale[a]
+                if g > r:
+                    r = g
+        res[k] = r
+        worst = max(worst, r)
+    return worst
+
+
+@njit
+def minimise(x0, free, pred, seg_k, seg_ell, seg_c, mass, anchor, gravity,
+             h, y, x_prev, u_prev,
+             rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
+             pair_field, pair_seg, node_scale, adr, tol, max_iter, reg0):
+    """Newton with backtracking line search, as ``action_line.minimise``.
+
+    Returns (x (N,3), iterations, residual per muscle (M,))."""
+    n = x0.shape[0]
+    x = x0.copy()
+    g1, d1, o1 = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))
+    nd1, no1 = np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))
+    g2, d2, o2 = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))
+    nd2, no2 = np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))
+    dx = np.zeros((n, 3))
+    trial = np.empty((n, 3))
+    res = np.zeros(adr.shape[0])
+    energy, neg = terms(x, pred, seg_k, seg_ell, seg_c, mass, anchor, gravity, h, y, x_prev,
+                        u_prev, rot, centre, radii, shape, repel, strength, influence, scale,
+                        reach, minor, pair_field, pair_seg, g1, d1, o1, nd1, no1)
+    worst = _residual(g1, free, node_scale, adr, res)
+    reg = reg0
+    it = 0
+    rhs = np.empty((n, 3))
+    while it < max_iter and worst > tol:
+        it += 1
+        for a in range(n):
+            for i in range(3):
+                rhs[a, i] = -g1[a, i]
+        ok = False
+        if neg:
+            ok = block_tridiagonal_solve(d1 + nd1, o1 + no1, rhs, free, reg, dx)
+        if not ok:
+            ok = block_tridiagonal_solve(d1, o1, rhs, free, reg, dx)
+        if not ok:
+            reg *= 10.0
+            if reg > 1e12:
+                break
+            continue
+        slope = 0.0
+        for a in range(n):
+            for i in range(3):
+                slope += g1[a, i] * dx[a, i]
+        alpha = 1.0
+        accepted = False
+        e_new = 0.0
+        neg_new = False
+        for _ in range(12):
+            for a in range(n):
+                for i in range(3):
+                    trial[a, i] = x[a, i] + alpha * dx[a, i]
+            e_new, neg_new = terms(trial, pred, seg_k, seg_ell, seg_c, mass, anchor, gravity, h,
+                                   y, x_prev, u_prev, rot, centre, radii, shape, repel, strength,
+                                   influence, scale, reach, minor, pair_field, pair_seg,
+                                   g2, d2, o2, nd2, no2)
+            if math.isfinite(e_new) and e_new <= energy + 1e-4 * alpha * slope \
+                    + 1e-12 * abs(energy):
+                accepted = True
+                break
+            alpha *= 0.5
+        if not accepted:
+            reg *= 10.0
+            if reg > 1e12:
+                break
+            continue
+        x, trial = trial, x
+        g1, g2 = g2, g1
+        d1, d2 = d2, d1
+        o1, o2 = o2, o1
+        nd1, nd2 = nd2, nd1
+        no1, no2 = no2, no1
+        energy, neg = e_new, neg_new
+        worst = _residual(g1, free, node_scale, adr, res)
+    return x, it, res
+
+
+@njit
+def forward_kinematics(origin, axis, kind, parent, child, q, root, out):
+    """Bone transforms (B,4,4) from joint origins (J,4,4), unit axes (J,3), kinds
+    (0 revolute, 1 prismatic, 2 fixed), parent/child bone indices in topological
+    order and joint values q (J,). Same arithmetic as ``Skeleton.forward``."""
+    out[root, :, :] = 0.0
+    for i in range(4):
+        out[root, i, i] = 1.0
+    m = np.empty((4, 4))
+    loc = np.empty((4, 4))
+    for j in range(q.shape[0]):
+        m[:, :] = 0.0
+        for i in range(4):
+            m[i, i] = 1.0
+        if kind[j] == 0:
+            x, y, z = axis[j, 0], axis[j, 1], axis[j, 2]
+            c, s = math.cos(q[j]), math.sin(q[j])
+            t = 1.0 - c
+            m[0, 0], m[0, 1], m[0, 2] = c + t * x * x, t * x * y - s * z, t * x * z + s * y
+            m[1, 0], m[1, 1], m[1, 2] = t * x * y + s * z, c + t * y * y, t * y * z - s * x
+            m[2, 0], m[2, 1], m[2, 2] = t * x * z - s * y, t * y * z + s * x, c + t * z * z
+        elif kind[j] == 1:
+            for i in range(3):
+                m[i, 3] = axis[j, i] * q[j]
+        for r in range(4):
+            for c2 in range(4):
+                acc = 0.0
+                for k in range(4):
+                    acc += origin[j, r, k] * m[k, c2]
+                loc[r, c2] = acc
+        p, ch = parent[j], child[j]
+        for r in range(4):
+            for c2 in range(4):
+                acc = 0.0
+                for k in range(4):
+                    acc += out[p, r, k] * loc[k, c2]
+                out[ch, r, c2] = acc
+    return out
+
+
+@njit
+def carry_nodes(bone_T, pair_node, pair_bone, pair_weight, pair_local, out):
+    """Predefined node positions (N,3): weighted blend of rest positions carried by bones."""
+    out[:, :] = 0.0
+    for p in range(pair_node.shape[0]):
+        b = pair_bone[p]
+        w = pair_weight[p]
+        a = pair_node[p]
+        for i in range(3):
+            acc = bone_T[b, i, 3]
+            for k in range(3):
+                acc += bone_T[b, i, k] * pair_local[p, k]
+            out[a, i] += w * acc
+    return out
