@@ -24,9 +24,12 @@ def _resolve_scene(path):
 def cmd_check(args) -> int:
     from .model.scene_file import load_scene_file
     from .summary import scene_summary
-    path = _resolve_scene(args.scene)
     try:
+        path = _resolve_scene(args.scene)
         spec = load_scene_file(path)
+    except FileNotFoundError as exc:
+        print(f"muscle-ros check: {exc}", file=sys.stderr)
+        return 1
     except SceneError as exc:
         print(exc, file=sys.stderr)
         return 1

@@ -42,6 +42,7 @@ class JointSpec:
     mimic: str | None = None
     multiplier: float = 1.0
     offset: float = 0.0
+    index: int = -1            # position in the document's joint list (for error paths)
 
 
 @dataclass
@@ -50,6 +51,7 @@ class SkeletonSpec:
     joints: list[JointSpec]
     rest: dict[str, float] = field(default_factory=dict)
     source: str = "scene"      # "scene", or the URDF file it came from
+    complete: bool = True      # False when some joint failed to load (tree checks skipped)
 
 
 @dataclass
@@ -176,9 +178,10 @@ class _Reader:
             hint = ""
             if isinstance(value, str):
                 try:
-                    float(value)
-                    hint = (" (YAML reads this as text: write the exponent with a sign, "
-                            "e.g. 1.0e+4, or drop the quotes)")
+                    if math.isfinite(float(value)):
+                        hint = (" (YAML reads this as text: write a number in exponent form "
+                                "with a decimal point and a signed exponent, e.g. 1.0e+4, "
+                                "or drop the quotes)")
                 except ValueError:
                     pass
             self.add(path, f"expected {what}, found {type(value).__name__} "
@@ -247,6 +250,10 @@ class _Reader:
             self.add(path, f"unknown {what} '{name}'{suggest(name, known)}", "reference")
             return None
         return name
+
+
+def _article(word: str) -> str:
+    return ("an " if word[0] in "aeiou" else "a ") + word
 
 
 def _any_none(*values) -> bool:
@@ -336,7 +343,7 @@ def _read_bones_joints(r: _Reader, sk, path) -> SkeletonSpec | None:
         if j is None:
             continue
         name = r.string(_get(j, "name"), f"{jp}.name")
-        if name in names:
+        if name is not None and name in names:
             r.add(f"{jp}.name", f"duplicate joint name '{name}'", "duplicate")
         names.append(name)
         jtype = r.string(_get(j, "type"), f"{jp}.type", choices=JOINT_TYPES)
@@ -372,27 +379,30 @@ def _read_bones_joints(r: _Reader, sk, path) -> SkeletonSpec | None:
         if _any_none(name, jtype, parent, child, xyz, rpy, axis, lower, upper, mult, off):
             continue
         joints.append(JointSpec(name, jtype, parent, child, xyz, rpy, axis / np.linalg.norm(axis),
-                                lower, upper, mimic, mult, off))
+                                lower, upper, mimic, mult, off, index=i))
     # mimic references, once all names are known
     jnames = [j.name for j in joints]
-    for i, j in enumerate(joints):
+    for j in joints:
+        i = j.index
         if j.mimic is not None:
             if j.mimic not in jnames:
                 r.add(f"{path}.joints[{i}].mimic.joint",
                       f"unknown joint '{j.mimic}'{suggest(j.mimic, jnames)}", "reference")
             elif j.mimic == j.name:
                 r.add(f"{path}.joints[{i}].mimic.joint", "a joint cannot mimic itself", "value")
-    return SkeletonSpec(bones, joints)
+    return SkeletonSpec(bones, joints, complete=len(joints) == len(joints_doc))
 
 
 def _check_tree(r: _Reader, spec: SkeletonSpec, path: str):
     """One root, each bone the child of at most one joint, no cycles, no chained mimics."""
     parent_of: dict[str, str] = {}
-    for i, j in enumerate(spec.joints):
+    for i, j in ((j.index if j.index >= 0 else k, j) for k, j in enumerate(spec.joints)):
         if j.child in parent_of:
             r.add(f"{path}.joints[{i}].child",
                   f"bone '{j.child}' is already the child of another joint", "structure")
         parent_of[j.child] = j.parent
+    if not spec.complete:          # a joint that failed to load would make a false root
+        return
     roots = [b for b in spec.bones if b not in parent_of]
     if len(roots) != 1:
         r.add(path, f"expected one root bone (a bone that is no joint's child), found "
@@ -406,8 +416,8 @@ def _check_tree(r: _Reader, spec: SkeletonSpec, path: str):
             seen.add(cur)
             cur = parent_of[cur]
     by_name = {j.name: j for j in spec.joints}
-    for i, j in enumerate(spec.joints):
-        if j.mimic and j.mimic in by_name and by_name[j.mimic].mimic:
+    for i, j in ((j.index if j.index >= 0 else k, j) for k, j in enumerate(spec.joints)):
+        if j.mimic and j.mimic != j.name and j.mimic in by_name and by_name[j.mimic].mimic:
             r.add(f"{path}.joints[{i}].mimic.joint",
                   f"joint '{j.mimic}' is itself a mimic; chained mimics are not supported", "structure")
 
@@ -506,18 +516,26 @@ def _read_node(r, doc, path, bones, end) -> NodeSpec | None:
         if b is not None:
             weights = {b: 1.0}
     else:
-        bw = r.mapping(n["bones"], f"{path}.bones", bones if bones is not None else list(
-            n["bones"]) if isinstance(n["bones"], dict) else [])
+        bw = n["bones"]
+        if not isinstance(bw, dict):
+            r.add(f"{path}.bones", f"expected a mapping of bone: weight, found "
+                  f"{type(bw).__name__} {r.found(bw)}", "type")
+            bw = None
         if bw is not None:
             if not bw:
                 r.add(f"{path}.bones", "expected at least one bone: weight entry", "length")
+            unknown = False
             for b, w in bw.items():
-                if bones is None or b in bones:
-                    x = r.number(w, f"{path}.bones.{b}", minimum=0.0)
-                    if x is not None:
-                        weights[b] = x
+                if r.reference(str(b), f"{path}.bones.{b}", bones, "bone") is None:
+                    unknown = True
+                    continue
+                x = r.number(w, f"{path}.bones.{b}", minimum=0.0)
+                if x is not None:
+                    weights[b] = x
             total = sum(weights.values())
-            if bw and total <= 0:
+            if unknown:
+                weights = {}
+            elif bw and total <= 0:
                 r.add(f"{path}.bones", "expected weights with a positive sum, found "
                       f"{total}", "value")
                 weights = {}
@@ -601,9 +619,11 @@ def read_field(r: _Reader, doc, path, bones, muscles) -> FieldSpec | None:
     elif shape is not None:
         for bad in ("radius", "half_length"):
             if bad in f:
-                r.add(f"{path}.{bad}", f"an {shape} takes 'radii', not '{bad}'", "structure")
+                r.add(f"{path}.{bad}", f"{_article(shape)} takes 'radii', not '{bad}'",
+                      "structure")
         if "radii" not in f:
-            r.add(f"{path}.radii", f"missing required key 'radii' for an {shape}", "missing_key")
+            r.add(f"{path}.radii", f"missing required key 'radii' for {_article(shape)}",
+                  "missing_key")
         else:
             radii = r.vector(f["radii"], f"{path}.radii")
             if radii is not None and np.any(radii <= 0):
@@ -681,6 +701,8 @@ def read_scene(doc: Any, base_dir: str = ".", source: str | None = None) -> Scen
     fields: list[FieldSpec] = []
     fdoc = _get(top, "fields")
     fnames: list[str] = []
+    if fdoc is None:
+        fdoc = []                  # `fields:` left empty
     for i, fd in enumerate(r.sequence(fdoc, "fields") or [] if fdoc is not _MISSING else []):
         f = read_field(r, fd, f"fields[{i}]", bones, names)
         if f is not None:
@@ -694,10 +716,26 @@ def read_scene(doc: Any, base_dir: str = ".", source: str | None = None) -> Scen
     return SceneSpec(frame_id, skeleton, muscles, fields, solver, source)
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses a key given twice in one mapping (YAML would
+    silently keep the last one)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if isinstance(key, str) and key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key '{key}' appears twice in one mapping", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
 def load_scene_text(text: str, base_dir: str = ".", source: str | None = None) -> SceneSpec:
-    """Parse YAML text (``yaml.safe_load`` only) and validate it."""
+    """Parse YAML text (safe loading only: no tags that build Python objects) and
+    validate it."""
     try:
-        doc = yaml.safe_load(text)
+        doc = yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -715,4 +753,7 @@ def load_scene_file(path: str | os.PathLike) -> SceneSpec:
     except OSError as exc:
         raise SceneError([Problem("", f"cannot read scene file: {exc.strerror}", "file")],
                          path) from None
+    except UnicodeDecodeError as exc:
+        raise SceneError([Problem("", f"cannot read scene file: not UTF-8 text (byte "
+                                  f"{exc.start}: {exc.reason})", "file")], path) from None
     return load_scene_text(text, os.path.dirname(os.path.abspath(path)), path)

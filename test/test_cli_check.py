@@ -1,0 +1,256 @@
+"""Tests of ``muscle-ros check``: summary and exit 0, or every problem on stderr and exit 1.
+
+In-process through ``muscle_ros.cli.main`` (with capsys) and once as a subprocess
+(``python -m muscle_ros.cli``, so the test does not depend on the venv's script path).
+Fixture scenes: test/data/scenes/small_arm.yaml and bad_misspelt_bone.yaml.
+No ROS needed.
+"""
+import pathlib
+import re
+import subprocess
+import sys
+from textwrap import dedent
+
+import pytest
+
+from muscle_ros.cli import main
+
+HERE = pathlib.Path(__file__).resolve().parent
+SCENES = HERE / "data" / "scenes"
+REPO = HERE.parent
+ARM = REPO / "config" / "arm.yaml"
+
+VALID = dedent("""\
+    frame_id: base_link
+    skeleton:
+      bones: [torso, humerus, forearm]
+      joints:
+        - name: shoulder
+          type: revolute
+          parent: torso
+          child: humerus
+          origin: {xyz: [0.0, -0.2, 0.4]}
+          axis: [0, 1, 0]
+          limit: {lower: -1.0, upper: 3.0}
+        - {name: elbow, type: continuous, parent: humerus, child: forearm,
+           origin: {xyz: [0.0, 0.0, -0.3]}, axis: [0, 1, 0]}
+    muscles:
+      - name: biceps
+        nodes:
+          - {position: [0.0, -0.2, 0.40], bone: torso}
+          - {position: [0.03, -0.2, 0.25], bone: humerus}
+          - {position: [0.03, -0.2, 0.12], bones: {humerus: 1, forearm: 1}}
+          - {position: [0.01, -0.2, 0.05], bone: forearm}
+        segments: [{tendon: true}, {}, {tendon: true}]
+      - name: triceps
+        nodes:
+          - {position: [-0.02, -0.2, 0.38], bone: humerus}
+          - {position: [-0.03, -0.2, 0.22], bone: humerus}
+          - {position: [-0.02, -0.2, 0.08], bone: forearm}
+    fields:
+      - {name: humerus_shaft, shape: capsule, effect: repel, bone: humerus,
+         centre: [0.0, -0.2, 0.25], radius: 0.015, half_length: 0.12}
+      - {name: chest, shape: ellipsoid, effect: attract, bone: torso,
+         centre: [0.0, 0.0, 0.3], radii: [0.12, 0.1, 0.2], muscles: [biceps]}
+    """)
+
+MISSPELT = VALID.replace("- {position: [0.03, -0.2, 0.25], bone: humerus}",
+                         "- {position: [0.03, -0.2, 0.25], bone: humerous}")
+
+
+def run_check(capsys, path):
+    code = main(["check", str(path)])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def section(out: str, title: str) -> list[str]:
+    """The indented lines under ``title (n):`` in the summary."""
+    lines = out.splitlines()
+    (start,) = [i for i, line in enumerate(lines) if line.startswith(f"{title} (")]
+    body = []
+    for line in lines[start + 1:]:
+        if not line.startswith("  "):
+            break
+        body.append(line.strip())
+    return body
+
+
+def count(out: str, title: str) -> int:
+    m = re.search(rf"^{title} \((\d+)\):", out, re.M)
+    assert m, f"no '{title} (n):' line in\n{out}"
+    return int(m.group(1))
+
+
+# ----------------------------------------------------------------------------
+# (a) a valid scene: exit 0 and a summary
+# ----------------------------------------------------------------------------
+def test_check_valid_scene_prints_the_summary(tmp_path, capsys):
+    path = tmp_path / "scene.yaml"
+    path.write_text(VALID, encoding="utf-8")
+    code, out, err = run_check(capsys, path)
+    assert code == 0, err
+    assert err == ""
+    lines = out.splitlines()
+    assert lines[0] == f"scene {path}: OK"
+    assert "frame_id: base_link" in lines
+    assert re.search(r"^solver: quasi_static, tolerance \S+, max 30 iterations$", out, re.M)
+    assert "bones (3): torso, humerus, forearm" in lines
+    # joints: name, type, parent -> child, limits when finite
+    assert count(out, "joints") == 2
+    shoulder, elbow = section(out, "joints")
+    assert re.fullmatch(r"shoulder\s+revolute\s+torso -> humerus axis \[0\.0, 1\.0, 0\.0\] \[-1, 3\]",
+                        shoulder), shoulder
+    assert re.fullmatch(r"elbow\s+continuous\s+humerus -> forearm axis \[0\.0, 1\.0, 0\.0\]", elbow), elbow
+    # muscles with node counts
+    assert count(out, "muscles") == 2
+    biceps, triceps = section(out, "muscles")
+    assert re.match(r"biceps\s+4 nodes \(2 dynamic\), 2 tendon segments, rest length 0\.\d{3} m, "
+                    r"mesh fusiform$", biceps), biceps
+    assert re.match(r"triceps\s+3 nodes \(1 dynamic\), 0 tendon segments, ", triceps), triceps
+    # fields
+    assert count(out, "fields") == 2
+    shaft, chest = section(out, "fields")
+    assert re.fullmatch(r"humerus_shaft\s+repel\s+capsule\s+on humerus, acts on all muscles", shaft), shaft
+    assert re.fullmatch(r"chest\s+attract\s+ellipsoid\s+on torso, acts on biceps", chest), chest
+
+
+def test_check_fixture_scene(capsys):
+    code, out, err = run_check(capsys, SCENES / "small_arm.yaml")
+    assert code == 0, err
+    assert "bones (3): torso, humerus, forearm" in out
+    assert [line.split()[0] for line in section(out, "joints")] == ["shoulder", "elbow"]
+    assert [(line.split()[0], int(line.split()[1])) for line in section(out, "muscles")] == [
+        ("biceps", 4), ("triceps", 3)]
+    assert [line.split()[0] for line in section(out, "fields")] == ["humerus_shaft", "chest"]
+
+
+def test_check_scene_without_fields(tmp_path, capsys):
+    path = tmp_path / "scene.yaml"
+    path.write_text(VALID.split("fields:")[0], encoding="utf-8")
+    code, out, _ = run_check(capsys, path)
+    assert code == 0
+    assert count(out, "fields") == 0 and section(out, "fields") == []
+
+
+# ----------------------------------------------------------------------------
+# (b) a scene with problems: exit 1, every problem on stderr
+# ----------------------------------------------------------------------------
+def test_check_misspelt_bone(tmp_path, capsys):
+    path = tmp_path / "scene.yaml"
+    path.write_text(MISSPELT, encoding="utf-8")
+    code, out, err = run_check(capsys, path)
+    assert code == 1
+    assert out == ""
+    assert err.splitlines() == [
+        f"{path}: 1 problem(s) in scene",
+        "  muscles[0].nodes[1].bone: unknown bone 'humerous'; did you mean 'humerus'?",
+    ]
+
+
+def test_check_misspelt_bone_fixture(capsys):
+    code, out, err = run_check(capsys, SCENES / "bad_misspelt_bone.yaml")
+    assert code == 1 and out == ""
+    assert "muscles[0].nodes[1].bone: unknown bone 'humerous'; did you mean 'humerus'?" in err
+
+
+def test_check_lists_every_problem(tmp_path, capsys):
+    path = tmp_path / "scene.yaml"
+    path.write_text(MISSPELT.replace("type: continuous", "type: continous")
+                    .replace("shape: capsule", "shpe: capsule"), encoding="utf-8")
+    code, out, err = run_check(capsys, path)
+    assert code == 1 and out == ""
+    assert "joints[1].type: unknown value 'continous'; did you mean 'continuous'?" in err
+    assert "muscles[0].nodes[1].bone: unknown bone 'humerous'; did you mean 'humerus'?" in err
+    assert "fields[0].shpe: unknown key 'shpe'; did you mean 'shape'?" in err
+    assert "fields[0].shape: missing required key 'shape'" in err
+    n = int(re.match(rf"{re.escape(str(path))}: (\d+) problem\(s\) in scene", err).group(1))
+    assert n == len(err.strip().splitlines()) - 1 >= 4
+
+
+def test_check_yaml_syntax_error(tmp_path, capsys):
+    path = tmp_path / "scene.yaml"
+    path.write_text("skeleton: [torso, humerus\nmuscles: []\n", encoding="utf-8")
+    code, out, err = run_check(capsys, path)
+    assert code == 1 and out == ""
+    assert "  line 2, column 8: invalid YAML: " in err
+
+
+def test_check_missing_file(tmp_path, capsys):
+    path = tmp_path / "nope.yaml"
+    code, out, err = run_check(capsys, path)
+    assert code == 1 and out == ""
+    assert err.strip().splitlines() == [f"{path}: 1 problem(s) in scene",
+                                        "  cannot read scene file: No such file or directory"]
+
+
+# ----------------------------------------------------------------------------
+# (c) as a subprocess: the exit status
+# ----------------------------------------------------------------------------
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "muscle_ros.cli", *args], capture_output=True,
+                          text=True, timeout=120, cwd=REPO)
+
+
+def test_check_subprocess_exit_status(tmp_path):
+    good, bad = tmp_path / "good.yaml", tmp_path / "bad.yaml"
+    good.write_text(VALID, encoding="utf-8")
+    bad.write_text(MISSPELT, encoding="utf-8")
+    ok = _cli("check", str(good))
+    assert ok.returncode == 0, ok.stderr
+    assert "muscles (2):" in ok.stdout and ok.stderr == ""
+    fail = _cli("check", str(bad))
+    assert fail.returncode == 1
+    assert fail.stdout == ""
+    assert "muscles[0].nodes[1].bone: unknown bone 'humerous'; did you mean 'humerus'?" in fail.stderr
+    assert "Traceback" not in fail.stderr
+
+
+def test_check_subprocess_usage_error():
+    res = _cli("check", "a.yaml", "b.yaml")
+    assert res.returncode == 2                      # argparse
+    assert "unrecognized arguments: b.yaml" in res.stderr
+
+
+# ----------------------------------------------------------------------------
+# The bundled arm scene (config/arm.yaml), once it exists
+# ----------------------------------------------------------------------------
+def test_check_bundled_arm_scene(capsys):
+    if not ARM.is_file():
+        pytest.skip(f"{ARM.relative_to(REPO)} does not exist yet (another engineer is writing it)")
+    code, out, err = run_check(capsys, ARM)
+    assert code == 0, err
+    assert count(out, "muscles") == 10
+    muscles = section(out, "muscles")
+    assert len(muscles) == 10
+    for line in muscles:
+        assert re.match(r"\S+\s+\d+ nodes \(\d+ dynamic\)", line), line
+    assert len({line.split()[0] for line in muscles}) == 10
+    # with no argument, check uses the bundled scene
+    assert main(["check"]) == 0
+    default_out, _ = capsys.readouterr()
+    assert section(default_out, "muscles") == muscles
+
+
+def _no_repo_arm():
+    if ARM.is_file():
+        pytest.skip(f"{ARM.relative_to(REPO)} exists: check without an argument uses it")
+
+
+def test_check_without_argument_uses_the_installed_scene(tmp_path, monkeypatch, capsys):
+    _no_repo_arm()
+    share = tmp_path / "share" / "muscle_ros" / "config"
+    share.mkdir(parents=True)
+    (share / "arm.yaml").write_text(VALID, encoding="utf-8")
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path))
+    assert main(["check"]) == 0
+    out, _ = capsys.readouterr()
+    assert out.splitlines()[0] == f"scene {share / 'arm.yaml'}: OK"
+    assert [line.split()[0] for line in section(out, "muscles")] == ["biceps", "triceps"]
+
+
+def test_check_without_argument_and_without_bundled_scene_is_an_error_message(monkeypatch, capsys):
+    _no_repo_arm()
+    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
+    assert main(["check"]) == 1
+    assert "arm.yaml" in capsys.readouterr().err
