@@ -59,44 +59,55 @@ def _stats(samples) -> str:
 
 
 def stage_costs(scene: Scene, postures: list[dict]) -> dict:
-    """Time kinematics / behaviours / fields / solve separately for each posture.
+    """Time kinematics / behaviours / fields / solve for each posture.
 
-    The solve stage is Newton minus its field evaluations (the field time inside
-    the solve is counted under fields)."""
+    The field work happens inside the Newton loop, once per energy evaluation;
+    its share is the cost of one evaluation with the fields minus one without,
+    times the evaluations the posture took (iterations + 1), plus posing the fields.
+    """
+    from .model import kernels
     lm, st = scene.lines, scene.state
     kin, beh, fld, total, iters = [], [], [], [], []
-    field_time = [0.0]
-    orig = fieldmod.field_terms
+    fs = lm.fields
+    n = lm.n_nodes
+    buf = [np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3)),
+           np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))]
+    zero = (0.0, np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((max(n - 1, 0), 3)))
+    none = np.zeros(0, dtype=np.intp)
 
-    def timed_fields(*a):
+    def one_eval(x, pred, rot, centre, pairs):
         t0 = time.perf_counter()
-        r = orig(*a)
-        field_time[0] += time.perf_counter() - t0
-        return r
+        if kernels.AVAILABLE:
+            kernels.terms(x, pred, lm.seg_k, lm.seg_ell, lm.seg_c, lm.mass, lm.anchor, lm.gravity,
+                          *zero, rot, centre, fs.radii, fs.shape, fs.repel, fs.strength,
+                          fs.influence, fs.scale, fs.reach, fs.minor,
+                          fs.pair_field if pairs else none, fs.pair_seg if pairs else none, *buf)
+        elif pairs:
+            fieldmod.field_terms(fs, rot, centre, x)
+        return time.perf_counter() - t0
 
-    al.fieldmod.field_terms = timed_fields
-    try:
-        for p in postures:
-            t0 = time.perf_counter()
-            scene.joints.set(p)
-            bones = scene.skeleton.forward(scene.joints.values)
-            t1 = time.perf_counter()
-            pred = al.predicted_positions(lm, bones)
-            t2 = time.perf_counter()
-            pose = fieldmod.pose_fields(lm.fields, bones)
-            field_time[0] = time.perf_counter() - t2
-            x0 = np.where(st.dynamic[:, None], st.x + (pred - st.pred), pred)
-            x, it, res = al.minimise(lm, x0, st.dynamic, pred, pose, scene.solver.tolerance,
-                                     scene.solver.max_iterations)
-            t3 = time.perf_counter()
-            st.x, st.pred = x, pred
-            kin.append(t1 - t0)
-            beh.append(t2 - t1)
-            fld.append(field_time[0])
-            total.append(t3 - t0)
-            iters.append(it)
-    finally:
-        al.fieldmod.field_terms = orig
+    for p in postures:
+        t0 = time.perf_counter()
+        scene.joints.set(p)
+        bones = scene.skeleton.forward(scene.joints.values)
+        t1 = time.perf_counter()
+        pred = al.predicted_positions(lm, bones)
+        t2 = time.perf_counter()
+        rot, centre = fieldmod.pose_fields(fs, bones)
+        t3 = time.perf_counter()
+        x0 = np.where(st.dynamic[:, None], st.x + (pred - st.pred), pred)
+        x, it, res = al.minimise(lm, x0, st.dynamic, pred, (rot, centre), scene.solver.tolerance,
+                                 scene.solver.max_iterations)
+        t4 = time.perf_counter()
+        st.x, st.pred = x, pred
+        with_f = min(one_eval(x, pred, rot, centre, True) for _ in range(3))
+        without = min(one_eval(x, pred, rot, centre, False) for _ in range(3)) \
+            if kernels.AVAILABLE else 0.0
+        kin.append(t1 - t0)
+        beh.append(t2 - t1)
+        fld.append((t3 - t2) + max(with_f - without, 0.0) * (it + 1))
+        total.append(t4 - t0)
+        iters.append(it)
     total = np.array(total)
     solve = total - np.array(kin) - np.array(beh) - np.array(fld)
     return dict(kinematics=kin, behaviours=beh, fields=fld, solve=solve, total=total,
