@@ -182,11 +182,13 @@ class Scene:
         self.state.q_last = None
 
     # -- the update ----------------------------------------------------------
-    def update(self, positions: dict | None = None, t: float | None = None) -> UpdateResult:
+    def update(self, positions: dict | None = None, t: float | None = None,
+               meshes: bool = True) -> UpdateResult:
         """Advance to a new posture. ``positions``: {joint: rad or m}; unknown names are
         ignored, non-finite values rejected (the joint keeps its last value), missing
         joints keep their last value. ``t`` (s): time of the posture, used by the
-        dynamic mode (``None``: one internal time step after the last update)."""
+        dynamic mode (``None``: one internal time step after the last update).
+        ``meshes=False`` skips the surface meshes (action lines only)."""
         unknown, rejected = self.joints.set(positions or {})
         if t is not None and not math.isfinite(t):
             t = None
