@@ -78,7 +78,7 @@ def stage_costs(scene: Scene, postures: list[dict]) -> dict:
     def one_eval(x, pred, rot, centre, pairs):
         t0 = time.perf_counter()
         if kernels.AVAILABLE:
-            kernels.terms(x, pred, lm.seg_k, lm.seg_ell, lm.seg_c, lm.mass, lm.anchor, lm.gravity,
+            kernels.terms(x, pred, lm.seg_k, lm.seg_ell, lm.seg_delta, lm.seg_c, lm.mass, lm.anchor, lm.gravity,
                           *zero, rot, centre, fs.radii, fs.shape, fs.repel, fs.strength,
                           fs.influence, fs.scale, fs.reach, fs.minor,
                           fs.pair_field if pairs else none, fs.pair_seg if pairs else none, *buf)

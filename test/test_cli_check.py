@@ -94,7 +94,7 @@ def test_check_valid_scene_prints_the_summary(tmp_path, capsys):
     lines = out.splitlines()
     assert lines[0] == f"scene {path}: OK"
     assert "frame_id: base_link" in lines
-    assert re.search(r"^solver: quasi_static, tolerance \S+, max 30 iterations$", out, re.M)
+    assert re.search(r"^solver: quasi_static, tolerance \S+, max 60 iterations$", out, re.M)
     assert "bones (3): torso, humerus, forearm" in lines
     # joints: name, type, parent -> child, limits when finite
     assert count(out, "joints") == 2

@@ -56,7 +56,7 @@ def test_terms_match_the_reference(scene):
                 h, y, xp, up = 0.0, np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n - 1, 3))
             else:
                 h, y, xp, up = inertia.h, inertia.y, inertia.x_prev, inertia.u_prev
-            e, neg = kernels.terms(x, pred, lm.seg_k, lm.seg_ell, lm.seg_c, lm.mass, lm.anchor,
+            e, neg = kernels.terms(x, pred, lm.seg_k, lm.seg_ell, lm.seg_delta, lm.seg_c, lm.mass, lm.anchor,
                                    lm.gravity, h, y, xp, up, rot, centre, fs.radii, fs.shape,
                                    fs.repel, fs.strength, fs.influence, fs.scale, fs.reach,
                                    fs.minor, fs.pair_field, fs.pair_seg, *buf)

@@ -954,7 +954,7 @@ def test_minimal_scene_defaults():
     assert spec.solver == SolverSpec()
     assert (spec.solver.mode, spec.solver.tolerance, spec.solver.max_iterations,
             spec.solver.time_step, spec.solver.max_gap, spec.solver.gravity) == (
-        "quasi_static", 1e-4, 30, 0.002, 0.1, None)
+        "quasi_static", 1e-4, 60, 0.002, 0.1, None)
     sk = spec.skeleton
     assert (sk.bones, sk.rest, sk.source) == (["torso", "humerus"], {}, "scene")
     (j,) = sk.joints

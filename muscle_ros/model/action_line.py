@@ -21,8 +21,11 @@ Energy of a line (m: node mass, g: gravity, k/c: segment stiffness/damping):
   the same tension ``T0``, so a straight authored line is its own equilibrium;
   shortening is then taken up by the compliant belly while the stiff tendons
   keep their length, which is what makes per-segment elongation meaningful.
-  Compressed springs (only stiff tendons can be) drop their negative transverse
-  term so the Hessian stays positive semidefinite.
+  Springs pull and never push (force ``k max(L - l, 0)``, the kink smoothed over
+  ``1e-5 L0`` so Newton does not chatter across it: a slack tendon goes limp, as a
+  real one does): the energy of every spring is then convex, so the Hessian is
+  positive semidefinite without dropping terms, a compressed tendon cannot hold
+  the line at a saddle, and a backward-Euler step cannot gain energy.
 - gravity ``-m g.x``; anchor springs ``k_a/2 |x - p|^2`` to the predefined position p;
 - force fields (:mod:`.fields`);
 - dynamic mode adds the backward-Euler inertia ``m/(2 h^2) |x - x_n - h v_n|^2`` and
@@ -46,6 +49,7 @@ from . import kernels
 
 KD = 5                      # half-bandwidth of 3x3 block-tridiagonal, interleaved xyz
 SEG_EPS = 1e-6              # m: regularises zero-length segments (coincident nodes)
+SLACK_WIDTH = 1e-5          # x L0: springs go slack smoothly over this stretch
 
 
 @dataclass
@@ -65,6 +69,7 @@ class LineModel:
     seg_k, seg_c : (N-1,) float    N/m, N s/m (0 across muscle boundaries)
     seg_rest : (N-1,) float        L0, authored rest length (m; 1 across boundaries)
     seg_ell : (N-1,) float         zero-force length l (m)
+    seg_delta : (N-1,) float       m, width over which a spring goes slack (1e-5 L0)
     seg_real : (N-1,) bool         False across muscle boundaries
     seg_tendon : (N-1,) bool
     tension : (M,) float           pretension T0 (N)
@@ -88,6 +93,7 @@ class LineModel:
     seg_c: np.ndarray
     seg_rest: np.ndarray
     seg_ell: np.ndarray
+    seg_delta: np.ndarray
     seg_real: np.ndarray
     seg_tendon: np.ndarray
     tension: np.ndarray
@@ -193,10 +199,25 @@ def compile_lines(muscles, bone_index, bone_rest, gravity, field_specs) -> LineM
         dynamic0=np.array(dyn, dtype=bool), mass=np.array(mass), anchor=np.array(anchor),
         pair_node=pair_node, pair_bone=pair_bone, pair_weight=np.array(pw), pair_local=pair_local,
         seg_k=seg_k, seg_c=np.array(c), seg_rest=seg_rest, seg_ell=seg_ell,
+        seg_delta=SLACK_WIDTH * seg_rest,
         seg_real=np.array(real, dtype=bool), seg_tendon=np.array(tendon, dtype=bool),
         tension=tension, node_scale=np.maximum(tension[node_muscle], 1e-12),
         gravity=np.zeros(3) if gravity is None else np.asarray(gravity, dtype=np.float64),
         fields=fset, band_d=band_d, band_o=band_o)
+
+
+def hinge(s, delta):
+    """Tension-only spring law, smoothed over +-delta: returns (energy / k, force / k,
+    stiffness / k) for stretch ``s = L - l`` (m). Zero below -delta, ``s`` above
+    +delta, a quadratic blend between: C1 force, convex energy."""
+    lo = s <= -delta
+    hi = s >= delta
+    w = s + delta
+    d = np.maximum(delta, 1e-300)
+    e = np.where(hi, 0.5 * s * s + delta * delta / 6.0, np.where(lo, 0.0, w ** 3 / (12.0 * d)))
+    g = np.where(hi, s, np.where(lo, 0.0, w * w / (4.0 * d)))
+    dg = np.where(hi, 1.0, np.where(lo, 0.0, w / (2.0 * d)))
+    return e, g, dg
 
 
 def predicted_positions(model: LineModel, bone_T: np.ndarray) -> np.ndarray:
@@ -243,16 +264,17 @@ def evaluate(model: LineModel, x, pred, field_pose, inertia: Inertia | None = No
     d = x[1:] - x[:-1]
     L = np.sqrt(np.einsum("ij,ij->i", d, d) + SEG_EPS * SEG_EPS)
     u = d / L[:, None]
-    stretch = L - model.seg_ell
-    f = model.seg_k * stretch                      # tension (N), 0 across boundaries
-    energy = 0.5 * float(np.dot(model.seg_k, stretch * stretch))
+    e_s, g_s, dg_s = hinge(L - model.seg_ell, model.seg_delta)
+    f = model.seg_k * g_s                          # tension (N), 0 across boundaries
+    energy = float(np.dot(model.seg_k, e_s))
     fs = f[:, None] * u                            # force on node b pulling toward a
     grad = np.zeros((n, 3))
     grad[:-1] -= fs
     grad[1:] += fs
-    trans = np.maximum(f, 0.0) / L                 # transverse stiffness, compression dropped
+    trans = f / L                                  # transverse stiffness (tension / length)
+    axial = model.seg_k * dg_s
     uu = u[:, :, None] * u[:, None, :]
-    hs = (model.seg_k - trans)[:, None, None] * uu + trans[:, None, None] * np.eye(3)
+    hs = (axial - trans)[:, None, None] * uu + trans[:, None, None] * np.eye(3)
     if inertia is not None and np.any(model.seg_c):
         # dampers along the start-of-step direction: c/(2h) (u.(dx_b - dx_a))^2
         dd = (x[1:] - inertia.x_prev[1:]) - (x[:-1] - inertia.x_prev[:-1])
@@ -376,7 +398,7 @@ def _minimise_kernel(model, x0, free, pred, field_pose, tol, max_iter, inertia):
     reg = 1e-9 * (model.seg_k.max(initial=1.0) + model.mass.max(initial=0.0))
     return kernels.minimise(
         np.ascontiguousarray(x0, dtype=np.float64), np.ascontiguousarray(free), pred,
-        model.seg_k, model.seg_ell, model.seg_c, model.mass, model.anchor, model.gravity,
+        model.seg_k, model.seg_ell, model.seg_delta, model.seg_c, model.mass, model.anchor, model.gravity,
         float(h), y, xp, up,
         np.ascontiguousarray(rot), np.ascontiguousarray(centre), fs.radii, fs.shape, fs.repel,
         fs.strength, fs.influence, fs.scale, fs.reach, fs.minor, fs.pair_field, fs.pair_seg,

@@ -191,8 +191,11 @@ def _shape_terms(fields: FieldSet, code, fi, R, pa, pb):
         q = qa + t[:, None] * dq
     rho = np.sqrt(np.einsum("ij,ij->i", q, q))
     at_centre = rho < _CENTRE_EPS
-    if at_centre.any():                                 # defined push: the shortest axis
-        q[at_centre] = fields.minor[fi[at_centre]] * _CENTRE_EPS
+    if at_centre.any():                                 # a defined push, see centre_direction
+        c = np.flatnonzero(at_centre)
+        for i in c.tolist():
+            q[i] = centre_direction(fields.minor[fi[i]], (pb[i] - pa[i]) * inv[i],
+                                    code == CAPSULE) * _CENTRE_EPS
         rho[at_centre] = _CENTRE_EPS
     n = q / rho[:, None]                                # unit direction in scaled space
     if code == METABALL:
@@ -229,6 +232,30 @@ def _shape_terms(fields: FieldSet, code, fi, R, pa, pb):
     # drops it otherwise
     neg = np.minimum(alpha, 0.0)[:, None, None] * across
     return float(e.sum()), t, grad, hess, neg
+
+
+def centre_direction(minor, seg, capsule):
+    """Push direction (scaled local frame, unit) for a segment through a field's centre.
+
+    Perpendicular to the segment ``seg`` (and, for a capsule, to its axis z): the
+    field's shortest axis ``minor`` with the segment's component removed, or, if the
+    segment runs along that axis, the next local axis. A pure function of the
+    field and the segment direction, so the choice is the same every time.
+    """
+    d = np.asarray(seg, dtype=np.float64)
+    nd = np.linalg.norm(d)
+    d = d / nd if nd > 0 else d
+    candidates = [np.asarray(minor, dtype=np.float64)] + [np.eye(3)[k] for k in range(3)]
+    for e in candidates:
+        v = e - np.dot(e, d) * d
+        if capsule:
+            v = v.copy()
+            v[2] = 0.0
+            v = v - np.dot(v, d) * d if abs(d[2]) < 1.0 - 1e-12 else v
+        nv = np.linalg.norm(v)
+        if nv > 1e-6:
+            return v / nv
+    return np.asarray(minor, dtype=np.float64)
 
 
 def _segment_axis_closest(pa, pb, half):

@@ -53,6 +53,18 @@ def _wall(repel, d, h):
 
 
 @njit
+def _hinge(s, delta):
+    """As ``action_line.hinge``: (energy/k, force/k, stiffness/k) of stretch s."""
+    if s >= delta:
+        return 0.5 * s * s + delta * delta / 6.0, s, 1.0
+    if s <= -delta:
+        return 0.0, 0.0, 0.0
+    w = s + delta
+    d = max(delta, 1e-300)
+    return w * w * w / (12.0 * d), w * w / (4.0 * d), w / (2.0 * d)
+
+
+@njit
 def _axis_closest(pa, pb, half):
     """Closest point parameter t on segment pa->pb to the axis segment z in [-half, half]."""
     d1x, d1y, d1z = pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]
@@ -76,7 +88,7 @@ def _axis_closest(pa, pb, half):
 
 
 @njit
-def terms(x, pred, seg_k, seg_ell, seg_c, mass, anchor, gravity,
+def terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
           h, y, x_prev, u_prev,
           rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
           pair_field, pair_seg,
@@ -100,17 +112,18 @@ def terms(x, pred, seg_k, seg_ell, seg_c, mass, anchor, gravity,
         dx2 = x[s + 1, 2] - x[s, 2]
         L = math.sqrt(dx0 * dx0 + dx1 * dx1 + dx2 * dx2 + SEG_EPS * SEG_EPS)
         u0, u1, u2 = dx0 / L, dx1 / L, dx2 / L
-        st = L - seg_ell[s]
-        f = k * st
-        energy += 0.5 * k * st * st
-        trans = max(f, 0.0) / L
+        e_s, g_s, dg_s = _hinge(L - seg_ell[s], seg_delta[s])   # tension only
+        f = k * g_s
+        energy += k * e_s
+        trans = f / L
+        ka = k * dg_s
         u = (u0, u1, u2)
         for i in range(3):
             g = f * u[i]
             grad[s, i] -= g
             grad[s + 1, i] += g
             for j in range(3):
-                hs[i, j] = (k - trans) * u[i] * u[j] + (trans if i == j else 0.0)
+                hs[i, j] = (ka - trans) * u[i] * u[j] + (trans if i == j else 0.0)
         if c > 0.0:
             up0, up1, up2 = u_prev[s, 0], u_prev[s, 1], u_prev[s, 2]
             ddot = (up0 * ((x[s + 1, 0] - x_prev[s + 1, 0]) - (x[s, 0] - x_prev[s, 0]))
@@ -161,6 +174,33 @@ def terms(x, pred, seg_k, seg_ell, seg_c, mass, anchor, gravity,
                 has_neg = True
                 break
     return energy, has_neg
+
+
+@njit
+def _centre_direction(minor, s0, s1, s2, inv, capsule, out):
+    """As ``fields.centre_direction``: a unit push perpendicular to the segment."""
+    d0, d1, d2 = s0 * inv[0], s1 * inv[1], s2 * inv[2]
+    nd = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    if nd > 0.0:
+        d0, d1, d2 = d0 / nd, d1 / nd, d2 / nd
+    for c in range(4):
+        if c == 0:
+            e0, e1, e2 = minor[0], minor[1], minor[2]
+        else:
+            e0, e1, e2 = (1.0 if c == 1 else 0.0), (1.0 if c == 2 else 0.0), \
+                (1.0 if c == 3 else 0.0)
+        dot = e0 * d0 + e1 * d1 + e2 * d2
+        v0, v1, v2 = e0 - dot * d0, e1 - dot * d1, e2 - dot * d2
+        if capsule:
+            v2 = 0.0
+            if abs(d2) < 1.0 - 1e-12:
+                dot = v0 * d0 + v1 * d1 + v2 * d2
+                v0, v1, v2 = v0 - dot * d0, v1 - dot * d1, v2 - dot * d2
+        nv = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        if nv > 1e-6:
+            out[0], out[1], out[2] = v0 / nv, v1 / nv, v2 / nv
+            return
+    out[0], out[1], out[2] = minor[0], minor[1], minor[2]
 
 
 @njit
@@ -227,8 +267,10 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
                 q[i] = (pa[i] + t * (pb[i] - pa[i])) * inv[i]
         rho = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
         if rho < CENTRE_EPS:
+            _centre_direction(minor[f], pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2], inv,
+                              code == CAPSULE, q)
             for i in range(3):
-                q[i] = minor[f, i] * CENTRE_EPS
+                q[i] *= CENTRE_EPS
             rho = CENTRE_EPS
         k = strength[f]
         hh = influence[f]
@@ -402,7 +444,7 @@ def _residual(grad, free, node_scale, adr, res):
 
 
 @njit
-def minimise(x0, free, pred, seg_k, seg_ell, seg_c, mass, anchor, gravity,
+def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
              h, y, x_prev, u_prev,
              rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
              pair_field, pair_seg, node_scale, adr, tol, max_iter, reg0):
@@ -418,7 +460,7 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_c, mass, anchor, gravity,
     dx = np.zeros((n, 3))
     trial = np.empty((n, 3))
     res = np.zeros(adr.shape[0])
-    energy, neg = terms(x, pred, seg_k, seg_ell, seg_c, mass, anchor, gravity, h, y, x_prev,
+    energy, neg = terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y, x_prev,
                         u_prev, rot, centre, radii, shape, repel, strength, influence, scale,
                         reach, minor, pair_field, pair_seg, g1, d1, o1, nd1, no1)
     worst = _residual(g1, free, node_scale, adr, res)
@@ -452,7 +494,7 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_c, mass, anchor, gravity,
             for a in range(n):
                 for i in range(3):
                     trial[a, i] = x[a, i] + alpha * dx[a, i]
-            e_new, neg_new = terms(trial, pred, seg_k, seg_ell, seg_c, mass, anchor, gravity, h,
+            e_new, neg_new = terms(trial, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h,
                                    y, x_prev, u_prev, rot, centre, radii, shape, repel, strength,
                                    influence, scale, reach, minor, pair_field, pair_seg,
                                    g2, d2, o2, nd2, no2)

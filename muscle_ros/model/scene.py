@@ -99,6 +99,7 @@ class LineState:
     steps: int = 0
     q_last: np.ndarray | None = None
     last: UpdateResult | None = None
+    last_lines_only: bool = False
 
 
 class Scene:
@@ -195,7 +196,8 @@ class Scene:
         q = self.joints.values
         st = self.state
         quasi = self.solver.mode == "quasi_static"
-        if quasi and st.q_last is not None and np.array_equal(q, st.q_last) and st.last:
+        if quasi and st.q_last is not None and np.array_equal(q, st.q_last) and st.last \
+                and st.last.residual <= self.solver.tolerance and not (meshes and st.last_lines_only):
             return replace(st.last, t=t, unknown_joints=unknown, rejected_joints=rejected,
                            recomputed=False)
         bones = self.skeleton.forward(q)

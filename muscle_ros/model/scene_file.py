@@ -109,7 +109,7 @@ class FieldSpec:
 class SolverSpec:
     mode: str = "quasi_static"
     tolerance: float = 1e-4
-    max_iterations: int = 30
+    max_iterations: int = 60
     time_step: float = 0.002
     max_gap: float = 0.1
     gravity: np.ndarray | None = None
