@@ -67,6 +67,30 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_render(args) -> int:
+    from .model import Scene
+    from .render import VIEWS, parse_pose, render
+    try:
+        pose = parse_pose(args.pose)
+        scene = Scene.from_file(_resolve_scene(args.scene))
+    except (SceneError, ValueError) as exc:
+        print(f"muscle-ros render: {exc}", file=sys.stderr)
+        return 1
+    unknown = [n for n in pose if n not in scene.joint_names]
+    if unknown:
+        print(f"muscle-ros render: unknown joints {unknown}; the scene has "
+              f"{', '.join(scene.joint_names)}", file=sys.stderr)
+        return 1
+    if args.view not in VIEWS:
+        print(f"muscle-ros render: unknown view '{args.view}' ({', '.join(VIEWS)})",
+              file=sys.stderr)
+        return 1
+    render(scene, pose, args.out, view=args.view, lines=args.lines, fields=args.fields,
+           strain=args.strain, title=args.pose or "rest")
+    print(f"wrote {args.out}")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="muscle-ros",
@@ -104,6 +128,16 @@ def main(argv=None) -> int:
     p.add_argument("--postures", type=int, default=2000, help="postures to time (default 2000)")
     p.add_argument("--quick", action="store_true", help="a short run (for smoke tests)")
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("render", help="draw the muscles at a posture into a PNG")
+    _scene_arg(p)
+    p.add_argument("--pose", default="", help="joint=value,... (rad or m; '90deg' for degrees)")
+    p.add_argument("--out", required=True, help="output PNG")
+    p.add_argument("--view", default="front", help="front, side, back, top or iso")
+    p.add_argument("--lines", action="store_true", help="also draw the action lines")
+    p.add_argument("--fields", action="store_true", help="also draw the force fields")
+    p.add_argument("--strain", action="store_true", help="colour the meshes by strain")
+    p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("demo", help="the main job: the bundled arm scene moving")
     _scene_arg(p)

@@ -1,0 +1,116 @@
+"""``muscle-ros render``: a PNG of the scene at a posture (matplotlib, no display needed).
+
+Draws the bones as sticks, the muscle meshes (shaded by a fixed light, optionally
+coloured by strain), and optionally the action lines and the force fields.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+VIEWS = {"front": (0.0, 0.0), "side": (0.0, -90.0), "back": (0.0, 180.0),
+         "top": (90.0, -90.0), "iso": (20.0, -60.0)}
+PALETTE = ["#c0392b", "#e67e22", "#d35400", "#8e44ad", "#2980b9", "#16a085", "#27ae60",
+           "#f39c12", "#c0392b", "#7f8c8d"]
+
+
+def parse_pose(text: str | None) -> dict:
+    """``name=value,name=value`` (radians or metres; ``deg`` suffix for degrees) -> dict."""
+    out = {}
+    if not text:
+        return out
+    for item in text.split(","):
+        item = item.strip()
+        if not item:
+            continue
+        if "=" not in item:
+            raise ValueError(f"pose item '{item}': expected name=value")
+        name, value = item.split("=", 1)
+        value = value.strip()
+        scale = 1.0
+        if value.endswith("deg"):
+            value, scale = value[:-3], np.pi / 180.0
+        try:
+            out[name.strip()] = float(value) * scale
+        except ValueError:
+            raise ValueError(f"pose item '{item}': '{value}' is not a number") from None
+    return out
+
+
+def _ellipsoid_wire(rot, centre, radii, n=16):
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(0, np.pi, n // 2))
+    p = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)], axis=-1) * radii
+    return p @ rot.T + centre
+
+
+def render(scene, positions: dict, out_path: str, view: str = "front", lines: bool = True,
+           fields: bool = False, strain: bool = False,
+           size=(6.0, 8.0), dpi=110, title: str | None = None, ax=None,
+           bones_drawn: bool = True):
+    """Update ``scene`` to ``positions`` and draw it into ``out_path`` (PNG)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    result = scene.update(positions)
+    own = ax is None
+    if own:
+        fig = plt.figure(figsize=size, dpi=dpi)
+        ax = fig.add_subplot(projection="3d")
+    if bones_drawn:
+        sk = scene.full_skeleton
+        jp = scene.joints
+        q = np.array([jp.values[jp.index[n]] if n in jp.index else 0.0 for n in sk.input_joints])
+        T = sk.forward(q)
+        for p, c in zip(sk.joint_parent, sk.joint_child):
+            seg = T[[p, c], :3, 3]
+            if np.linalg.norm(seg[1] - seg[0]) > 1e-6:
+                ax.plot(*seg.T, "-", color="0.6", lw=3.0, alpha=0.8)
+    light = np.array([0.4, -0.6, 0.7])
+    light /= np.linalg.norm(light)
+    pts = []
+    for i, m in enumerate(result):
+        if m.vertices is not None and m.triangles is not None and len(m.triangles):
+            tri = m.vertices[m.triangles]
+            normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+            nn = np.linalg.norm(normal, axis=1, keepdims=True)
+            normal = normal / np.maximum(nn, 1e-300)
+            shade = 0.35 + 0.65 * np.clip(normal @ light, 0.0, 1.0)
+            if strain and m.colors is not None:
+                base = m.colors[m.triangles].mean(axis=1)[:, :3]
+            else:
+                base = np.tile(matplotlib.colors.to_rgb(PALETTE[i % len(PALETTE)]), (len(tri), 1))
+            col = np.clip(base * shade[:, None], 0, 1)
+            ax.add_collection3d(Poly3DCollection(tri, facecolors=col, edgecolors="none"))
+            pts.append(m.vertices)
+        if lines or m.vertices is None:
+            ax.plot(*m.nodes.T, "-o", color="k", lw=1.0, ms=2.0)
+            pts.append(m.nodes)
+    if fields and scene.lines.fields.n:
+        from .model import fields as fieldmod
+        bones = scene.skeleton.forward(scene.joints.values)
+        rot, centre = fieldmod.pose_fields(scene.lines.fields, bones)
+        fs = scene.lines.fields
+        for f in range(fs.n):
+            radii = fs.radii[f] if fs.shape[f] != fieldmod.CAPSULE else \
+                np.array([fs.radii[f, 0], fs.radii[f, 0], fs.radii[f, 2] + fs.radii[f, 0]])
+            w = _ellipsoid_wire(rot[f], centre[f], radii)
+            ax.plot_wireframe(w[..., 0], w[..., 1], w[..., 2], color="tab:blue" if fs.repel[f]
+                              else "tab:green", lw=0.3, alpha=0.5)
+    allp = np.concatenate(pts) if pts else np.zeros((1, 3))
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    mid, half = (lo + hi) / 2, max((hi - lo).max() / 2, 1e-3) * 1.05
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_zlim(mid[2] - half, mid[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+    elev, azim = VIEWS.get(view, VIEWS["front"])
+    ax.view_init(elev=elev, azim=azim)
+    ax.set_axis_off()
+    if title:
+        ax.set_title(title)
+    if own:
+        fig.tight_layout()
+        fig.savefig(out_path)
+        plt.close(fig)
+    return result
