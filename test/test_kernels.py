@@ -81,7 +81,7 @@ def test_fields_were_exercised(scene):
         pred = al.predicted_positions(lm, bones)
         rot, centre = fieldmod.pose_fields(lm.fields, bones)
         x = pred + rng.normal(scale=0.01, size=pred.shape)
-        e, si, t, g, h, n = fieldmod.field_terms(lm.fields, rot, centre, x)
+        e, si, t, g, h, n, _ = fieldmod.field_terms(lm.fields, rot, centre, x)
         if si is not None:
             active = np.abs(g).sum(axis=1) > 0
             seen |= {int(lm.fields.shape[f]) for f in lm.fields.pair_field[

@@ -306,8 +306,8 @@ def evaluate(model: LineModel, x, pred, field_pose, inertia: Inertia | None = No
         diag += w[:, None, None] * np.eye(3)
     neg_diag = neg_off = None
     if model.fields.n:
-        fe, si, t, fg, fh, fn = fieldmod.field_terms(model.fields, field_pose[0],
-                                                     field_pose[1], x)
+        fe, si, t, fg, fh, fn, slide = fieldmod.field_terms(model.fields, field_pose[0],
+                                                            field_pose[1], x)
         if si is not None:
             energy += fe
             wa, wb = 1.0 - t, t
@@ -316,25 +316,36 @@ def evaluate(model: LineModel, x, pred, field_pose, inertia: Inertia | None = No
             np.add.at(diag, si, (wa * wa)[:, None, None] * fh)
             np.add.at(diag, si + 1, (wb * wb)[:, None, None] * fh)
             np.add.at(off, si, (wa * wb)[:, None, None] * fh)
-            if fn.any():
+            c, va, vb = slide
+            cp, cn = np.maximum(c, 0.0), np.minimum(c, 0.0)
+            aa = va[:, :, None] * va[:, None, :]
+            bb = vb[:, :, None] * vb[:, None, :]
+            ab = va[:, :, None] * vb[:, None, :]
+            np.add.at(diag, si, cp[:, None, None] * aa)
+            np.add.at(diag, si + 1, cp[:, None, None] * bb)
+            np.add.at(off, si, cp[:, None, None] * ab)
+            if fn.any() or cn.any():
                 neg_diag, neg_off = np.zeros_like(diag), np.zeros_like(off)
-                np.add.at(neg_diag, si, (wa * wa)[:, None, None] * fn)
-                np.add.at(neg_diag, si + 1, (wb * wb)[:, None, None] * fn)
-                np.add.at(neg_off, si, (wa * wb)[:, None, None] * fn)
+                np.add.at(neg_diag, si, (wa * wa)[:, None, None] * fn + cn[:, None, None] * aa)
+                np.add.at(neg_diag, si + 1, (wb * wb)[:, None, None] * fn + cn[:, None, None] * bb)
+                np.add.at(neg_off, si, (wa * wb)[:, None, None] * fn + cn[:, None, None] * ab)
     return Terms(energy, grad, diag, off, neg_diag, neg_off)
 
 
 def _solve(model: LineModel, terms: Terms, free: np.ndarray, reg: np.ndarray) -> np.ndarray:
     """Newton step: solve H dx = -g over the free nodes (fixed nodes get dx = 0).
 
-    H is first the exact Hessian (with the fields' negative curvature) and, if that
-    is not positive definite (a line bent over a wall at a single node is laterally
-    unstable), the projected one, which always is."""
+    H is first the exact Hessian (with the fields' negative curvature); if that is
+    not positive definite (a line bent over a wall at a single node is laterally
+    unstable), the exact Hessian shifted by a fraction of its largest negative
+    curvature; last, the projected one, which always is."""
     if terms.neg_diag is not None:
-        dx = _solve_with(model, terms.grad, terms.diag + terms.neg_diag,
-                         terms.off + terms.neg_off, free, reg)
-        if dx is not None:
-            return dx
+        nu = max(float(-np.diagonal(terms.neg_diag, axis1=1, axis2=2).min()), 0.0)
+        for share in (0.0, 0.03, 0.1, 0.3, 1.0):
+            dx = _solve_with(model, terms.grad, terms.diag + terms.neg_diag,
+                             terms.off + terms.neg_off, free, reg + share * nu)
+            if dx is not None:
+                return dx
     dx = _solve_with(model, terms.grad, terms.diag, terms.off, free, reg)
     return np.zeros_like(terms.grad) if dx is None else dx
 

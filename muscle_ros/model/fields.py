@@ -137,12 +137,14 @@ def field_terms(fields: FieldSet, rot, centre, x):
 
     x : (N, 3) node positions (m). rot, centre : from :func:`pose_fields`.
     Returns (energy float, seg (K,) int, t (K,), grad (K, 3), hess (K, 3, 3),
-    neg (K, 3, 3)) for the K active pairs; the point of the segment at parameter t
-    gets ``grad`` and the PSD Hessian ``hess``; ``neg`` is the negative-semidefinite
-    rest of the exact Hessian. ``seg`` is None when no pair is within reach.
+    neg (K, 3, 3), slide) for the K active pairs; the point of the segment at
+    parameter t gets ``grad`` and the PSD Hessian ``hess``; ``neg`` is the
+    negative-semidefinite rest of the fixed-point Hessian; ``slide = (c (K,),
+    wa (K, 3), wb (K, 3))`` the sliding term ``c w w^T`` on the node pair. ``seg`` is
+    None when no pair is within reach.
     """
     if fields.pair_seg.size == 0:
-        return 0.0, None, None, None, None, None
+        return 0.0, None, None, None, None, None, None
     fi, si = fields.pair_field, fields.pair_seg
     a, b = x[si], x[si + 1]
     # bounding-sphere test in the world frame (closest point of segment to centre)
@@ -153,7 +155,7 @@ def field_terms(fields: FieldSet, rot, centre, x):
     close = ca + t0[:, None] * ab
     near = np.einsum("ij,ij->i", close, close) <= fields.reach[fi] ** 2
     if not near.any():
-        return 0.0, None, None, None, None, None
+        return 0.0, None, None, None, None, None, None
     idx = np.flatnonzero(near)
     fi, si = fi[idx], si[idx]
     R = rot[fi]
@@ -164,14 +166,18 @@ def field_terms(fields: FieldSet, rot, centre, x):
     out_g = np.empty((len(fi), 3))
     out_h = np.empty((len(fi), 3, 3))
     out_n = np.empty((len(fi), 3, 3))
+    out_c = np.empty(len(fi))
+    out_wa = np.empty((len(fi), 3))
+    out_wb = np.empty((len(fi), 3))
     shape = fields.shape[fi]
     codes = np.unique(shape).tolist()
     for code in codes:
         sel = slice(None) if len(codes) == 1 else np.flatnonzero(shape == code)
-        e, t, g, hh, hn = _shape_terms(fields, code, fi[sel], R[sel], pa[sel], pb[sel])
+        e, t, g, hh, hn, c, wa, wb = _shape_terms(fields, code, fi[sel], R[sel], pa[sel], pb[sel])
         energy += e
         out_t[sel], out_g[sel], out_h[sel], out_n[sel] = t, g, hh, hn
-    return energy, si, out_t, out_g, out_h, out_n
+        out_c[sel], out_wa[sel], out_wb[sel] = c, wa, wb
+    return energy, si, out_t, out_g, out_h, out_n, (out_c, out_wa, out_wb)
 
 
 def _shape_terms(fields: FieldSet, code, fi, R, pa, pb):
@@ -231,7 +237,22 @@ def _shape_terms(fields: FieldSet, code, fi, R, pa, pb):
     # whole system stays positive definite (fast convergence when wrapping) and
     # drops it otherwise
     neg = np.minimum(alpha, 0.0)[:, None, None] * across
-    return float(e.sum()), t, grad, hess, neg
+    # the closest point slides along the segment as the nodes move: with
+    # c = -alpha / |dq|^2 and W_a = S^T((1 - t) dq - q), W_b = S^T(t dq + q)
+    # (S: world -> scaled), the exact Hessian gains c W W^T on the node pair
+    sl = inv.copy()
+    if code == CAPSULE:
+        straight = np.abs(q[:, 2]) < 1e-12               # contact on the straight part
+        sl[:, 2] = 0.0
+    else:
+        straight = np.ones(len(fi), dtype=bool)
+    dqs = (pb - pa) * sl
+    dq2 = np.einsum("ij,ij->i", dqs, dqs)
+    live = straight & (t > 0.0) & (t < 1.0) & (dq2 > 1e-300)
+    c = np.where(live, -alpha / np.maximum(dq2, 1e-300), 0.0)
+    wa = np.einsum("kij,kj->ki", R, sl * ((1.0 - t)[:, None] * dqs - q))
+    wb = np.einsum("kij,kj->ki", R, sl * (t[:, None] * dqs + q))
+    return float(e.sum()), t, grad, hess, neg, c, wa, wb
 
 
 def centre_direction(minor, seg, capsule):

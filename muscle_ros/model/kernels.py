@@ -215,6 +215,10 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
     mm = np.empty((3, 3))
     hp = np.empty((3, 3))
     hn = np.empty((3, 3))
+    sl = np.empty(3)
+    dqs = np.empty(3)
+    wva = np.empty(3)
+    wvb = np.empty(3)
     for p in range(pair_seg.shape[0]):
         f = pair_field[p]
         s = pair_seg[p]
@@ -329,6 +333,38 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
                 ndiag[s, i, j] += wa * wa * hn[i, j]
                 ndiag[s + 1, i, j] += wb * wb * hn[i, j]
                 noff[s, i, j] += wa * wb * hn[i, j]
+        # the closest point slides along the segment (see fields._shape_terms)
+        straight = code != CAPSULE or abs(q[2]) < 1e-12
+        for i in range(3):
+            sl[i] = inv[i]
+        if code == CAPSULE:
+            sl[2] = 0.0
+        dq2 = 0.0
+        for i in range(3):
+            dqs[i] = (pb[i] - pa[i]) * sl[i]
+            dq2 += dqs[i] * dqs[i]
+        if straight and t > 0.0 and t < 1.0 and dq2 > 1e-300:
+            c = -alpha / dq2
+            for i in range(3):
+                acc_a = 0.0
+                acc_b = 0.0
+                for j in range(3):
+                    acc_a += rot[f, i, j] * sl[j] * ((1.0 - t) * dqs[j] - q[j])
+                    acc_b += rot[f, i, j] * sl[j] * (t * dqs[j] + q[j])
+                wva[i] = acc_a
+                wvb[i] = acc_b
+            if c >= 0.0:
+                for i in range(3):
+                    for j in range(3):
+                        diag[s, i, j] += c * wva[i] * wva[j]
+                        diag[s + 1, i, j] += c * wvb[i] * wvb[j]
+                        off[s, i, j] += c * wva[i] * wvb[j]
+            else:
+                for i in range(3):
+                    for j in range(3):
+                        ndiag[s, i, j] += c * wva[i] * wva[j]
+                        ndiag[s + 1, i, j] += c * wvb[i] * wvb[j]
+                        noff[s, i, j] += c * wva[i] * wvb[j]
     return energy
 
 
@@ -474,7 +510,20 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
                 rhs[a, i] = -g1[a, i]
         ok = False
         if neg:
-            ok = block_tridiagonal_solve(d1 + nd1, o1 + no1, rhs, free, reg, dx)
+            # the exact Hessian if it is definite; else the smallest of a few shifts
+            # (fractions of the largest negative curvature) that makes it so -- keeps
+            # most of the curvature where a single node's lateral instability would
+            # otherwise throw all of it away
+            nu = 0.0
+            for a in range(n):
+                for i in range(3):
+                    nu = max(nu, -nd1[a, i, i])
+            dfull = d1 + nd1
+            ofull = o1 + no1
+            for share in (0.0, 0.03, 0.1, 0.3, 1.0):
+                ok = block_tridiagonal_solve(dfull, ofull, rhs, free, reg + share * nu, dx)
+                if ok:
+                    break
         if not ok:
             ok = block_tridiagonal_solve(d1, o1, rhs, free, reg, dx)
         if not ok:
