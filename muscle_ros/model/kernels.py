@@ -399,10 +399,15 @@ def block_tridiagonal_solve(diag, off, rhs, free, reg, out):
     diag (N,3,3), off (N-1,3,3) the upper blocks A[i, i+1], rhs (N,3). ``reg`` is
     added to the diagonal of free nodes. Returns False if not positive definite."""
     n = diag.shape[0]
-    Ld = np.empty((n, 3, 3))
-    Lo = np.zeros((n, 3, 3))           # Lo[i] = L[i, i-1]
+    return _block_solve(diag, off, rhs, free, reg, out, np.empty((n, 3, 3)),
+                        np.zeros((n, 3, 3)), np.empty((n, 3)))
+
+
+@njit
+def _block_solve(diag, off, rhs, free, reg, out, Ld, Lo, yv):
+    """:func:`block_tridiagonal_solve` with its work arrays passed in (no allocation)."""
+    n = diag.shape[0]
     S = np.empty((3, 3))
-    yv = np.empty((n, 3))
     for i in range(n):
         if free[i]:
             for r in range(3):
@@ -503,6 +508,9 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
     reg = reg0
     it = 0
     rhs = np.empty((n, 3))
+    dfull, ofull = np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))
+    wl, wo, wy = np.empty((n, 3, 3)), np.zeros((n, 3, 3)), np.empty((n, 3))
+    shares = np.array([0.0, 0.03, 0.1, 0.3, 1.0])
     while it < max_iter and worst > tol:
         it += 1
         for a in range(n):
@@ -518,14 +526,18 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
             for a in range(n):
                 for i in range(3):
                     nu = max(nu, -nd1[a, i, i])
-            dfull = d1 + nd1
-            ofull = o1 + no1
-            for share in (0.0, 0.03, 0.1, 0.3, 1.0):
-                ok = block_tridiagonal_solve(dfull, ofull, rhs, free, reg + share * nu, dx)
+            for a in range(n):
+                for i in range(3):
+                    for j in range(3):
+                        dfull[a, i, j] = d1[a, i, j] + nd1[a, i, j]
+                        if a < n - 1:
+                            ofull[a, i, j] = o1[a, i, j] + no1[a, i, j]
+            for k in range(5):
+                ok = _block_solve(dfull, ofull, rhs, free, reg + shares[k] * nu, dx, wl, wo, wy)
                 if ok:
                     break
         if not ok:
-            ok = block_tridiagonal_solve(d1, o1, rhs, free, reg, dx)
+            ok = _block_solve(d1, o1, rhs, free, reg, dx, wl, wo, wy)
         if not ok:
             reg *= 10.0
             if reg > 1e12:
