@@ -6,6 +6,7 @@ ROS glue (``muscle_ros.ros``); ROS is imported only by the subcommands that need
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from .model.errors import SceneError
@@ -91,7 +92,25 @@ def cmd_render(args) -> int:
     return 0
 
 
+def cmd_node(args) -> int:
+    from .ros.node import main as node_main
+    argv = ["muscle_node"]
+    if args.scene:
+        argv += ["--ros-args", "-p", f"scene_file:={os.path.abspath(args.scene)}", "--"]
+    return node_main(argv + args.ros_args)
+
+
+def cmd_demo(args) -> int:
+    from .ros.demo import demo_main
+    return demo_main(args)
+
+
 def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args = []
+    if "--ros-args" in argv:                 # ROS arguments go to rclpy untouched
+        i = argv.index("--ros-args")
+        argv, ros_args = argv[:i], argv[i:]
     parser = argparse.ArgumentParser(
         prog="muscle-ros",
         description="Real-time muscle deformation from a joint stream (ROS 2 Jazzy).")
@@ -139,13 +158,17 @@ def main(argv=None) -> int:
     p.add_argument("--strain", action="store_true", help="colour the meshes by strain")
     p.set_defaults(func=cmd_render)
 
-    p = sub.add_parser("demo", help="the main job: the bundled arm scene moving")
+    p = sub.add_parser("demo", help="the main job: the node on the bundled arm, moving")
+    from .ros.demo import add_arguments as add_demo_arguments
+    add_demo_arguments(p)
+    p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("node", help="run the ROS 2 node (muscle_node)")
     _scene_arg(p)
-    p.add_argument("--steps", type=int, default=21, help="postures per joint (default 21)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_sweep)
+    p.set_defaults(func=cmd_node)
 
     args = parser.parse_args(argv)
+    args.ros_args = ros_args
     return args.func(args)
 
 

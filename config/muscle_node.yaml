@@ -1,0 +1,37 @@
+# Parameters of muscle_node; doc/node.md has the full table.
+#
+#   ros2 run muscle_ros muscle_node --ros-args --params-file config/muscle_node.yaml
+#   muscle_node --ros-args --params-file config/muscle_node.yaml      (venv)
+#
+# Write doubles with a decimal point (2.0, not 2): a YAML integer given to a
+# double parameter is refused when the node starts. The values below are the
+# defaults. 0 / "" for a solver setting means "the scene file's value".
+muscle_node:
+  ros__parameters:
+    scene_file: ""              # scene YAML file; "" = the bundled arm scene
+    # scene_yaml: |             # or the scene itself (takes precedence, like robot_description)
+    #   frame_id: world
+    #   skeleton: ...
+    # muscles: [biceps, triceps]  # model only these (omit for every muscle)
+    frame_id: ""                # "" = the scene's frame_id (RViz's Fixed Frame)
+    lod: 1.0                    # mesh rings/sides factor, 0.1 .. 4.0 (read-only)
+
+    mode: ""                    # "" | quasi_static | dynamic
+    tolerance: 0.0              # Newton residual tolerance, 0 .. 1
+    max_iterations: 0           # Newton iterations per posture, 0 .. 10000
+    time_step: 0.0              # s, internal step of the dynamic mode, 0 .. 1
+    max_gap: 0.0                # s, longest gap integrated in dynamic mode, 0 .. 60
+
+    max_marker_rate: 0.0        # Hz of message time, 0 = every update (e.g. 30.0 for a 1 kHz stream)
+    strain_colors: false        # per-vertex strain colours (blue shortened, red lengthened)
+    color: [0.8, 0.25, 0.25, 1.0]   # RGBA in [0, 1]
+    volume_rule: volume         # volume (1/sqrt(e)) | paper (sqrt(e)) | exact
+    diagnostics_rate: 1.0       # Hz of the /diagnostics aggregate, 0 = off
+
+    # QoS of the input, overridable because the subscription is created with
+    # QoSOverridingOptions.with_default_policies() (defaults: sensor data).
+    qos_overrides:
+      /joint_states:
+        subscription:
+          reliability: best_effort
+          depth: 5

@@ -1,0 +1,768 @@
+"""``muscle_node``: sensor_msgs/JointState in, muscle meshes and diagnostics out.
+
+A thin adapter around the pure core (:mod:`muscle_ros.model`): one message ->
+``dict`` of joint positions (:mod:`.joint_input`) -> ``scene.update`` -> numpy
+arrays -> serialized Markers (:mod:`.marker_codec`, no Python object per
+vertex) and diagnostics (:mod:`.diagnostics`).
+
+Topics (relative names, so a namespace or remapping moves them):
+
+=========================  ==============================  ==========================
+``joint_states``  (sub)    sensor_msgs/JointState          sensor-data QoS, overridable
+``muscle_markers``         visualization_msgs/Marker       TRIANGLE_LIST per muscle, reliable
+``muscle_markers_array``   visualization_msgs/MarkerArray  latched (transient local)
+``muscle_diagnostics``     diagnostic_msgs/DiagnosticArray one status per muscle per update
+``/diagnostics``           diagnostic_msgs/DiagnosticArray aggregate, ``diagnostics_rate`` Hz
+``~/reload``  (service)    std_srvs/Trigger                reload the scene, keep running
+=========================  ==============================  ==========================
+
+Parameters are documented in ``doc/node.md`` and ``config/muscle_node.yaml``.
+
+Work per message is only what is needed: a subset of muscles (``muscles``),
+no recomputation of an identical posture (the core's ``recomputed`` flag) and
+no republication of identical markers, meshes only while somebody subscribes
+to a marker topic and only on the updates that are published
+(``max_marker_rate``); action lines and diagnostics run on every message.
+"""
+from __future__ import annotations
+
+import inspect
+import math
+import os
+import threading
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
+from rclpy.qos_overriding_options import QoSOverridingOptions
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ..model import Scene, SceneError, bundled_scene_path
+from ..model.scene_file import SOLVER_MODES, load_scene_file, load_scene_text
+from . import diagnostics as diag
+from .joint_input import EMPTY, INVALID, MISMATCH, NO_POSITIONS, JointInput
+from .marker_codec import TriangleListEncoder, encode_delete_all, encode_marker_array
+
+__all__ = ["MuscleNode", "main", "load_scene", "action_line_tube", "NodeStats",
+           "VOLUME_RULES"]
+
+NODE_NAME = "muscle_node"
+#: Seconds between two logs of the same warning.
+THROTTLE_SEC = 5.0
+#: Period of the housekeeping timer (late subscribers, trailing markers).
+HOUSEKEEPING_SEC = 0.1
+try:                                    # the mesh module's rules, when it exists
+    from ..model.mesh import RULES as VOLUME_RULES
+except ImportError:                     # pragma: no cover - before the mesh work
+    VOLUME_RULES = ("volume", "paper", "exact")
+DEFAULT_COLOR = [0.80, 0.25, 0.25, 1.0]
+
+
+# ----------------------------------------------------------------------------
+# Scene loading (no rclpy)
+# ----------------------------------------------------------------------------
+def load_scene(scene_file: str = "", scene_yaml: str = "", muscles=None,
+               lod: float = 1.0) -> tuple[Scene, str]:
+    """Build the scene the node runs; returns ``(scene, label)``.
+
+    ``scene_yaml`` (the YAML text) takes precedence over ``scene_file``; with
+    neither, the bundled arm scene. ``muscles``: names to keep (None or empty:
+    all). ``lod`` scales every muscle mesh's ``rings`` and ``sides``.
+    ``label`` names the source (used as the diagnostics' hardware_id).
+    Raises :class:`SceneError` (bad document), ``FileNotFoundError`` (no bundled
+    scene) or ``KeyError`` (unknown muscle names).
+    """
+    if scene_yaml:
+        base = os.path.dirname(os.path.abspath(scene_file)) if scene_file else os.getcwd()
+        spec = load_scene_text(scene_yaml, base, "scene_yaml")
+        label = "scene_yaml"
+    else:
+        path = scene_file or bundled_scene_path()
+        spec = load_scene_file(path)
+        label = os.path.basename(path)
+    if lod != 1.0:
+        for m in spec.muscles:
+            m.mesh = replace(m.mesh, rings=max(2, int(round(m.mesh.rings * lod))),
+                             sides=max(3, int(round(m.mesh.sides * lod))))
+    return Scene(spec, list(muscles) if muscles else None), label
+
+
+# ----------------------------------------------------------------------------
+# Fallback geometry until a muscle has a mesh: a thin tube along the action line
+# ----------------------------------------------------------------------------
+_TUBE_TRIANGLES: dict = {}
+
+
+def _tube_triangles(n: int, sides: int) -> np.ndarray:
+    """(2 sides (n-1), 3) int triangles of an open tube of ``n`` rings, outward."""
+    key = (n, sides)
+    tri = _TUBE_TRIANGLES.get(key)
+    if tri is None:
+        i, k = np.meshgrid(np.arange(n - 1), np.arange(sides), indexing="ij")
+        a = i * sides + k
+        b = i * sides + (k + 1) % sides
+        c = a + sides
+        d = b + sides
+        tri = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3),
+                              np.stack([b, d, c], -1).reshape(-1, 3)]).astype(np.intp)
+        _TUBE_TRIANGLES[key] = tri
+    return tri
+
+
+def _ring(sides: int):
+    ring = _RINGS.get(sides)
+    if ring is None:
+        ang = np.linspace(0.0, 2.0 * np.pi, sides, endpoint=False)
+        ring = _RINGS[sides] = (np.cos(ang)[None, :, None], np.sin(ang)[None, :, None])
+    return ring
+
+
+_RINGS: dict = {}
+
+
+def _unit_rows(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    ln = np.sqrt(np.einsum("ij,ij->i", v, v))
+    return v / np.maximum(ln, 1e-300)[:, None], ln
+
+
+def action_line_tube(nodes: np.ndarray, radius: float, sides: int):
+    """A tube of ``radius`` around the polyline ``nodes`` (n, 3).
+
+    Returns ``(vertices (n * sides, 3), triangles (2 sides (n-1), 3) int)``:
+    ring ``i`` (vertices ``i*sides ... i*sides + sides - 1``) around node ``i``,
+    normal to the line there. Used for muscles the core gives no mesh; the
+    rings' orientation comes from one reference axis per line (a preview, not
+    the paper's frames).
+    """
+    x = np.asarray(nodes, dtype=np.float64)
+    n = len(x)
+    if n < 2:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.intp)
+    t = np.empty_like(x)
+    t[1:-1] = x[2:] - x[:-2]
+    t[0], t[-1] = x[1] - x[0], x[-1] - x[-2]
+    t, ln = _unit_rows(t)
+    t[ln < 1e-12] = (0.0, 0.0, 1.0)
+    # the reference axis least aligned with the line, projected normal to each tangent
+    ref = np.eye(3)[int(np.argmin(np.abs(t.sum(axis=0))))]
+    normals, ln = _unit_rows(ref - t * (t @ ref)[:, None])
+    if (ln < 1e-6).any():                       # a tangent along the reference axis
+        alt = np.eye(3)[(int(np.argmax(ref)) + 1) % 3]
+        bad = ln < 1e-6
+        normals[bad] = _unit_rows(alt - t[bad] * (t[bad] @ alt)[:, None])[0]
+    binormals = np.empty_like(t)
+    binormals[:, 0] = t[:, 1] * normals[:, 2] - t[:, 2] * normals[:, 1]
+    binormals[:, 1] = t[:, 2] * normals[:, 0] - t[:, 0] * normals[:, 2]
+    binormals[:, 2] = t[:, 0] * normals[:, 1] - t[:, 1] * normals[:, 0]
+    c, s = _ring(sides)
+    verts = x[:, None, :] + radius * (c * normals[:, None, :] + s * binormals[:, None, :])
+    return verts.reshape(-1, 3), _tube_triangles(n, sides)
+
+
+def _node_ratio(elongation: np.ndarray) -> np.ndarray:
+    """Per-node elongation (n,) from per-segment (n-1,): mean of the neighbours."""
+    e = np.asarray(elongation, dtype=np.float64)
+    if e.size == 0:
+        return np.ones(1)
+    return np.concatenate([e[:1], 0.5 * (e[:-1] + e[1:]), e[-1:]])
+
+
+# ----------------------------------------------------------------------------
+# Small helpers of the node
+# ----------------------------------------------------------------------------
+class _MarkerGate:
+    """``max_marker_rate`` in stream time: an update is due when at least one
+    period of message time has passed since the last published one (0 Hz:
+    always). Time going backwards makes the next update due."""
+
+    def __init__(self, rate: float = 0.0):
+        self.rate = rate
+        self.last: float | None = None
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.rate if self.rate > 0 else 0.0
+
+    def due(self, t: float | None) -> bool:
+        if self.rate <= 0 or t is None or self.last is None or t < self.last:
+            return True
+        return t - self.last >= self.period - 1e-9
+
+    def mark(self, t: float | None) -> None:
+        self.last = t
+
+    def reset(self) -> None:
+        self.last = None
+
+
+class _Throttle:
+    """Cheap per-kind gate in front of the logger: rclpy's ``throttle_duration_sec``
+    inspects the caller's frame and source line on every call, suppressed or
+    not (~0.2 ms); this check costs a dict lookup."""
+
+    def __init__(self, period: float):
+        self.period = period
+        self._next: dict = {}
+
+    def ready(self, kind: str) -> bool:
+        now = time.monotonic()
+        if now < self._next.get(kind, 0.0):
+            return False
+        self._next[kind] = now + self.period
+        return True
+
+
+@dataclass
+class NodeStats:
+    """Counters of what the node did (read by tests, shown in ``/diagnostics``)."""
+
+    received: int = 0            # JointState messages
+    updates: int = 0             # model updates driven by a message
+    recomputed: int = 0          # of those, postures actually recomputed
+    empty: int = 0               # empty messages ignored
+    dropped: int = 0             # messages dropped (mismatch, no positions, invalid)
+    non_finite: int = 0          # messages with a non-finite value for a known joint
+    time_resets: int = 0         # time went backwards
+    bad_results: int = 0         # updates whose result was not finite (not published)
+    errors: int = 0              # exceptions caught in an update
+    mesh_updates: int = 0        # scene.update calls that asked for meshes
+    line_updates: int = 0        # scene.update calls without meshes
+    marker_batches: int = 0      # times the markers (all muscles) were published
+    diagnostics: int = 0         # per-update diagnostic arrays published
+    warnings: dict = field(default_factory=dict)   # kind -> warnings logged
+
+    def warned(self, kind: str) -> None:
+        self.warnings[kind] = self.warnings.get(kind, 0) + 1
+
+
+@dataclass
+class _Loaded:
+    """A scene and what the node derives from it."""
+
+    scene: Scene
+    label: str
+    joint_input: JointInput
+    encoders: dict
+    ranges: dict                 # muscle -> (shortening, lengthening)
+    tube: dict                   # muscle -> (radius, sides)
+    takes_meshes: bool           # scene.update accepts meshes=
+    unknown_reported: bool = False
+
+
+def _descriptor(description, *, type_=None, read_only=False, frange=None, irange=None,
+                constraints=""):
+    d = ParameterDescriptor(description=description, read_only=read_only,
+                            additional_constraints=constraints)
+    if type_ is not None:
+        d.type = type_
+    if frange is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(frange[0]),
+                                                     to_value=float(frange[1]), step=0.0)]
+    if irange is not None:
+        d.integer_range = [IntegerRange(from_value=int(irange[0]), to_value=int(irange[1]),
+                                        step=0)]
+    return d
+
+
+_SA = ParameterType.PARAMETER_STRING_ARRAY
+#: name -> (default, descriptor). "0 / empty = the scene's value" for solver settings.
+PARAMETERS = {
+    "scene_file": ("", _descriptor(
+        "Scene YAML file. Empty: the bundled arm scene (unless scene_yaml is set). "
+        "Changing it reloads the scene; ~/reload re-reads it.")),
+    "scene_yaml": ("", _descriptor(
+        "Scene YAML content, like robot_description; takes precedence over scene_file.")),
+    "muscles": (Parameter.Type.STRING_ARRAY, _descriptor(
+        "Muscles to model (a subset of the scene's); unset or empty: all.", type_=_SA)),
+    "frame_id": ("", _descriptor("header.frame_id of the outputs; empty: the scene's frame_id.")),
+    "lod": (1.0, _descriptor(
+        "Level of detail: factor on every muscle mesh's rings and sides (needs a restart).",
+        read_only=True, frange=(0.1, 4.0))),
+    "mode": ("", _descriptor("Solver mode; empty: the scene's.",
+                             constraints="'', 'quasi_static' or 'dynamic'")),
+    "tolerance": (0.0, _descriptor("Newton residual tolerance; 0: the scene's.",
+                                   frange=(0.0, 1.0))),
+    "max_iterations": (0, _descriptor("Newton iterations per posture (per step when dynamic); "
+                                      "0: the scene's.", irange=(0, 10000))),
+    "time_step": (0.0, _descriptor("Internal step of the dynamic mode (s); 0: the scene's.",
+                                   frange=(0.0, 1.0))),
+    "max_gap": (0.0, _descriptor("Longest time gap integrated in dynamic mode (s); "
+                                 "0: the scene's.", frange=(0.0, 60.0))),
+    "max_marker_rate": (0.0, _descriptor(
+        "Most marker publications per second of message time; 0: every update.",
+        frange=(0.0, 1000.0))),
+    "strain_colors": (False, _descriptor(
+        "Per-vertex colours from the strain (blue shortened, red lengthened).")),
+    "color": (list(DEFAULT_COLOR), _descriptor(
+        "Marker colour RGBA, each in [0, 1].", constraints="4 values in [0, 1]")),
+    "volume_rule": ("volume", _descriptor(
+        "Radial scaling rule of the meshes.",
+        constraints="'volume' (1/sqrt(e), keeps volume), 'paper' (sqrt(e)), "
+                    "'exact' (volume rule plus an exact-volume factor)")),
+    "diagnostics_rate": (1.0, _descriptor("Rate of the /diagnostics aggregate (Hz); 0: off.",
+                                          frange=(0.0, 100.0))),
+}
+_RELOAD_KEYS = ("scene_file", "scene_yaml", "muscles")
+_SOLVER_KEYS = ("mode", "tolerance", "max_iterations", "time_step", "max_gap")
+
+
+def _validate(cfg: dict) -> str | None:
+    """Reason why ``cfg`` is invalid, or None. Ranges are checked by rclpy."""
+    if cfg["mode"] not in ("",) + tuple(SOLVER_MODES):
+        return f"mode must be one of {('',) + tuple(SOLVER_MODES)}, got '{cfg['mode']}'"
+    c = cfg["color"]
+    if len(c) != 4 or not all(math.isfinite(v) and 0.0 <= v <= 1.0 for v in c):
+        return f"color must be 4 values (RGBA) in [0, 1], got {list(c)}"
+    if cfg["volume_rule"] not in VOLUME_RULES:
+        return f"volume_rule must be one of {tuple(VOLUME_RULES)}, got '{cfg['volume_rule']}'"
+    if len(set(cfg["muscles"])) != len(cfg["muscles"]):
+        return f"muscles lists a name twice: {cfg['muscles']}"
+    return None
+
+
+# ----------------------------------------------------------------------------
+# The node
+# ----------------------------------------------------------------------------
+class MuscleNode(Node):
+    """The muscle node. ``kwargs`` go to :class:`rclpy.node.Node` (``context``,
+    ``parameter_overrides``, ``namespace``...). Raises on a scene that cannot be
+    loaded or an invalid parameter override."""
+
+    def __init__(self, node_name: str = NODE_NAME, **kwargs):
+        super().__init__(node_name, **kwargs)
+        self._lock = threading.RLock()
+        self.stats = NodeStats()
+        self._throttle = _Throttle(THROTTLE_SEC)
+        self._cfg = {}
+        for name, (default, desc) in PARAMETERS.items():
+            self._cfg[name] = self._value(self.declare_parameter(name, default, desc))
+        reason = _validate(self._cfg)
+        if reason:
+            raise ValueError(f"invalid parameter: {reason}")
+        self._m = self._build(self._cfg)
+        self._apply_solver(self._m.scene)
+        self._gate = _MarkerGate(self._cfg["max_marker_rate"])
+        self._markers_current = False
+        self._delete_pending = True       # clear what a previous run left in RViz
+        self._last_stamp = (0, 0)
+        self._last_t: float | None = None
+        self._last_input_mono = -math.inf
+        self._reports: list = []
+        self._agg_prev = (time.monotonic(), 0, 0)
+
+        reliable = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE,
+                              history=HistoryPolicy.KEEP_LAST)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             history=HistoryPolicy.KEEP_LAST)
+        overridable = QoSOverridingOptions.with_default_policies()
+        self._marker_pub = self.create_publisher(Marker, "muscle_markers", reliable,
+                                                 qos_overriding_options=overridable)
+        self._array_pub = self.create_publisher(MarkerArray, "muscle_markers_array", latched,
+                                                qos_overriding_options=overridable)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "muscle_diagnostics", 10)
+        self._agg_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._sub = self.create_subscription(
+            JointState, "joint_states", self._on_joint_state, qos_profile_sensor_data,
+            qos_overriding_options=QoSOverridingOptions.with_default_policies())
+        self._reload_srv = self.create_service(Trigger, "~/reload", self._on_reload)
+        self._housekeeping = self.create_timer(HOUSEKEEPING_SEC, self._on_housekeeping)
+        self._agg_timer = None
+        self._set_agg_timer(self._cfg["diagnostics_rate"])
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        sc = self._m.scene
+        self.get_logger().info(
+            f"scene {self._m.label}: {len(sc.muscle_names)} muscles {sc.muscle_names}, "
+            f"joints {sc.joint_names}, frame '{self.frame_id}'; listening on "
+            f"{self._sub.topic_name}")
+
+    # -- configuration ------------------------------------------------------
+    @staticmethod
+    def _value(param):
+        v = param.value
+        if param.name == "muscles":
+            return [str(s) for s in v] if v else []
+        if param.name == "color":
+            return [float(c) for c in v] if v is not None else []
+        return v
+
+    @property
+    def scene(self) -> Scene:
+        """The scene currently running."""
+        return self._m.scene
+
+    @property
+    def frame_id(self) -> str:
+        return self._cfg["frame_id"] or self._m.scene.frame_id
+
+    def _build(self, cfg: dict) -> _Loaded:
+        scene, label = load_scene(cfg["scene_file"], cfg["scene_yaml"], cfg["muscles"],
+                                  cfg["lod"])
+        frame = cfg["frame_id"] or scene.frame_id
+        encoders = {n: TriangleListEncoder(n, 0, frame, cfg["color"]) for n in scene.muscle_names}
+        specs = {m.name: m for m in scene.spec.muscles}
+        ranges = {n: (specs[n].shortening, specs[n].lengthening) for n in scene.muscle_names}
+        tube = {n: (specs[n].mesh.tendon_radius, specs[n].mesh.sides) for n in scene.muscle_names}
+        try:
+            takes = "meshes" in inspect.signature(scene.update).parameters
+        except (TypeError, ValueError):
+            takes = False
+        last_t = self._m.joint_input.last_t if hasattr(self, "_m") else None
+        loaded = _Loaded(scene, label, JointInput(scene.joint_names, last_t), encoders, ranges,
+                         tube, takes)
+        self._apply_volume_rule(scene, cfg["volume_rule"])
+        return loaded
+
+    def _apply_solver(self, scene: Scene) -> None:
+        """Apply the solver parameters (0 / empty: keep the scene file's value)."""
+        base = scene.spec.solver
+        sv = scene.solver
+        sv.mode = self._cfg["mode"] or base.mode
+        sv.tolerance = self._cfg["tolerance"] or base.tolerance
+        sv.max_iterations = self._cfg["max_iterations"] or base.max_iterations
+        sv.time_step = self._cfg["time_step"] or base.time_step
+        sv.max_gap = self._cfg["max_gap"] or base.max_gap
+        scene.state.q_last = None        # the next posture is recomputed with them
+
+    def _apply_volume_rule(self, scene: Scene, rule: str) -> None:
+        if hasattr(scene, "volume_rule"):
+            scene.volume_rule = rule
+        elif rule != "volume" and self._throttle.ready("volume_rule"):
+            self.get_logger().warning(
+                f"volume_rule '{rule}' is kept but this core has no meshes yet",
+                throttle_duration_sec=THROTTLE_SEC)
+
+    def _install(self, new: _Loaded) -> None:
+        """Swap in a new scene, keeping the joint positions the old one had."""
+        old = self._m.scene
+        carried = dict(zip(old.joints.names, old.joints.values.tolist()))
+        new.scene.joints.set(carried)
+        self._m = new
+        self._apply_solver(new.scene)
+        self._reports = []
+        self._markers_current = False
+        self._delete_pending = True
+
+    def _set_agg_timer(self, rate: float) -> None:
+        if self._agg_timer is not None:
+            self.destroy_timer(self._agg_timer)
+            self._agg_timer = None
+        if rate > 0:
+            self._agg_timer = self.create_timer(1.0 / rate, self._on_aggregate)
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        ours = {p.name: p for p in params if p.name in PARAMETERS}
+        if not ours:
+            return SetParametersResult(successful=True)
+        with self._lock:
+            cfg = dict(self._cfg)
+            for name, p in ours.items():
+                cfg[name] = self._value(p)
+            reason = _validate(cfg)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+            changed = {k for k in ours if cfg[k] != self._cfg[k]}
+            new = None
+            if changed & set(_RELOAD_KEYS):
+                try:
+                    new = self._build(cfg)
+                except (SceneError, OSError, KeyError, ValueError) as exc:
+                    return SetParametersResult(successful=False,
+                                               reason=f"scene not changed: {_one_line(exc)}")
+            self._cfg = cfg
+            if new is not None:
+                self._install(new)
+                self.get_logger().info(f"scene {new.label}: muscles {new.scene.muscle_names}")
+            if changed & set(_SOLVER_KEYS):
+                self._apply_solver(self._m.scene)
+            if "max_marker_rate" in changed:
+                self._gate.rate = cfg["max_marker_rate"]
+            if changed & {"frame_id", "color"}:
+                for enc in self._m.encoders.values():
+                    enc.frame_id = self.frame_id
+                    enc.color_rgba = cfg["color"]
+            if "volume_rule" in changed:
+                self._apply_volume_rule(self._m.scene, cfg["volume_rule"])
+                self._m.scene.state.q_last = None
+            if "diagnostics_rate" in changed:
+                self._set_agg_timer(cfg["diagnostics_rate"])
+            if changed & {"frame_id", "color", "strain_colors", "volume_rule"}:
+                self._markers_current = False
+        return SetParametersResult(successful=True)
+
+    # -- input --------------------------------------------------------------
+    def _on_joint_state(self, msg: JointState) -> None:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        with self._lock:
+            try:
+                self._handle(msg, now)
+            except Exception as exc:        # noqa: BLE001 - input never kills the node
+                self.stats.errors += 1
+                if self._throttle.ready("error"):
+                    self.stats.warned("error")
+                    self.get_logger().error(f"update failed ({_one_line(exc)}); scene reset to "
+                                            "its rest posture", throttle_duration_sec=THROTTLE_SEC)
+                try:
+                    self._m.scene.reset()
+                except Exception:           # noqa: BLE001
+                    pass
+
+    def _handle(self, msg: JointState, now: float) -> None:
+        st, m = self.stats, self._m
+        st.received += 1
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        sample = m.joint_input.convert(msg.name, msg.position, stamp, now)
+        if sample.status == EMPTY:
+            st.empty += 1
+            return
+        log = self.get_logger()
+        if sample.status != "ok":
+            st.dropped += 1
+            if self._throttle.ready(sample.status):
+                st.warned(sample.status)
+                if sample.status == MISMATCH:
+                    log.warning(f"dropped a JointState with {sample.n_names} names and "
+                                f"{sample.n_positions} positions (they must match)",
+                                throttle_duration_sec=THROTTLE_SEC)
+                elif sample.status == NO_POSITIONS:
+                    log.warning(f"ignored a JointState about {sample.n_names} joint(s) whose "
+                                "position member was empty", throttle_duration_sec=THROTTLE_SEC)
+                elif sample.status == INVALID:
+                    log.warning("dropped a JointState whose positions are not numbers",
+                                throttle_duration_sec=THROTTLE_SEC)
+            return
+        if sample.non_finite:
+            st.non_finite += 1
+            if self._throttle.ready("non_finite"):
+                st.warned("non_finite")
+                log.warning(f"ignored non-finite position(s) of {list(sample.non_finite)}; "
+                            "they keep their last value", throttle_duration_sec=THROTTLE_SEC)
+        if not m.unknown_reported and len(sample.positions) + len(sample.non_finite) \
+                < sample.n_names:
+            names = sample.unknown_names(5)
+            if names:
+                m.unknown_reported = True
+                log.info(f"ignoring joints the scene does not drive, e.g. {names} "
+                         "(logged once)")
+        if sample.time_reset:
+            st.time_resets += 1
+            self._gate.reset()
+            if self._throttle.ready("time_reset"):
+                st.warned("time_reset")
+                log.warning(f"time went backwards by {sample.time_jump:.3f} s (a bag loop?): "
+                            "dynamic state reset", throttle_duration_sec=THROTTLE_SEC)
+        t = sample.t
+        due = self._gate.due(t)
+        want = due and self._marker_subscribers() > 0
+        result = self._update(sample.positions, t, want)
+        st.updates += 1
+        self._last_input_mono = time.monotonic()
+        if not diag.result_is_finite(result):
+            st.bad_results += 1
+            if self._throttle.ready("bad_result"):
+                st.warned("bad_result")
+                log.warning("the model gave non-finite numbers for this posture (a joint far "
+                            "out of range?); nothing published", throttle_duration_sec=THROTTLE_SEC)
+            return
+        self._last_stamp, self._last_t = stamp, t
+        if result.recomputed:
+            st.recomputed += 1
+            self._markers_current = False
+        self._publish_diagnostics(result, stamp)
+        if want and not self._markers_current:
+            self._publish_markers(result, stamp)
+            self._gate.mark(t)
+
+    def _marker_subscribers(self) -> int:
+        return self._marker_pub.get_subscription_count() + self._array_pub.get_subscription_count()
+
+    def _update(self, positions: dict, t, meshes: bool):
+        scene = self._m.scene
+        if meshes:
+            self.stats.mesh_updates += 1
+        else:
+            self.stats.line_updates += 1
+        if self._m.takes_meshes:
+            return scene.update(positions, t, meshes=meshes)
+        return scene.update(positions, t)
+
+    # -- output -------------------------------------------------------------
+    def _publish_diagnostics(self, result, stamp) -> None:
+        m, name = self._m, self.get_name()
+        reports = [diag.muscle_report(r, *m.ranges[r.name]) for r in result]
+        self._reports = reports
+        statuses = [diag.report_status(r, name, m.label) for r in reports]
+        self._diag_pub.publish(diag.diagnostic_array(statuses, *stamp, self.frame_id))
+        self.stats.diagnostics += 1
+
+    def _soup(self, r):
+        """Triangle soup (3k, 3) and colours (3k, 4) or None of one muscle result."""
+        strain = self._cfg["strain_colors"]
+        lo, hi = self._m.ranges[r.name]
+        alpha = self._cfg["color"][3]
+        verts, tris = getattr(r, "vertices", None), getattr(r, "triangles", None)
+        if verts is not None and tris is not None:
+            pts = verts[tris].reshape(-1, 3)
+            if not strain:
+                return pts, None
+            cols = getattr(r, "colors", None)
+            if cols is None:
+                cols = np.broadcast_to(diag.strain_rgba(r.length_ratio, lo, hi, alpha),
+                                       (len(pts), 4))
+                return pts, cols
+            return pts, np.clip(np.asarray(cols)[tris].reshape(-1, 4), 0.0, 1.0)
+        radius, sides = self._m.tube[r.name]
+        verts, tris = action_line_tube(r.nodes, radius, sides)
+        pts = verts[tris].reshape(-1, 3)
+        if not strain:
+            return pts, None
+        ring = diag.strain_rgba(_node_ratio(r.elongation), lo, hi, alpha)
+        vcols = np.repeat(ring, sides, axis=0)
+        return pts, vcols[tris].reshape(-1, 4)
+
+    def _publish_markers(self, result, stamp) -> None:
+        m = self._m
+        sec, nsec = stamp
+        blobs = [encode_delete_all(sec, nsec, self.frame_id)]
+        if self._delete_pending:
+            self._marker_pub.publish(blobs[0])
+            self._delete_pending = False
+        for r in result:
+            pts, cols = self._soup(r)
+            try:
+                data = m.encoders[r.name].encode(sec, nsec, pts, cols)
+            except ValueError as exc:        # a non-finite vertex: skip this muscle
+                if self._throttle.ready("marker"):
+                    self.stats.warned("marker")
+                    self.get_logger().warning(f"marker of '{r.name}' not published: {exc}",
+                                              throttle_duration_sec=THROTTLE_SEC)
+                continue
+            self._marker_pub.publish(data)
+            blobs.append(data)
+        # the latched array is the whole scene: DELETEALL first, then every muscle
+        self._array_pub.publish(encode_marker_array(blobs))
+        self._markers_current = True
+        self.stats.marker_batches += 1
+
+    # -- timers and services ------------------------------------------------
+    def _on_housekeeping(self) -> None:
+        """Publish markers that are owed: to a subscriber that arrived while the
+        stream was idle, or the last posture held back by ``max_marker_rate``."""
+        with self._lock:
+            if self._markers_current or self._marker_subscribers() == 0:
+                return
+            if time.monotonic() - self._last_input_mono < max(self._gate.period, 0.05):
+                return                      # still streaming: the next due update publishes
+            try:
+                result = self._update({}, self._last_t, True)
+            except Exception as exc:        # noqa: BLE001
+                self.stats.errors += 1
+                if self._throttle.ready("error"):
+                    self.stats.warned("error")
+                    self.get_logger().error(f"update failed ({_one_line(exc)})",
+                                            throttle_duration_sec=THROTTLE_SEC)
+                return
+            if diag.result_is_finite(result):
+                if not self._reports:
+                    self._reports = [diag.muscle_report(r, *self._m.ranges[r.name])
+                                     for r in result]
+                self._publish_markers(result, self._last_stamp)
+                self._gate.mark(self._last_t)
+
+    def _on_aggregate(self) -> None:
+        with self._lock:
+            st, name, m = self.stats, self.get_name(), self._m
+            now_mono = time.monotonic()
+            t0, updates0, bad0 = self._agg_prev
+            dt = max(now_mono - t0, 1e-9)
+            bad = st.dropped + st.non_finite + st.bad_results + st.errors
+            self._agg_prev = (now_mono, st.updates, bad)
+            rate = (st.updates - updates0) / dt
+            if bad > bad0:
+                level, msg = diag.WARN, f"{bad - bad0} bad input message(s) since the last report"
+            elif st.updates == 0:
+                level, msg = diag.OK, "waiting for joint_states"
+            else:
+                level, msg = diag.OK, f"{rate:.1f} updates/s"
+            values = [("scene", m.label), ("muscles", " ".join(m.scene.muscle_names)),
+                      ("update_rate", diag.fmt(rate)), ("received", diag.fmt(st.received)),
+                      ("updates", diag.fmt(st.updates)), ("recomputed", diag.fmt(st.recomputed)),
+                      ("dropped", diag.fmt(st.dropped)), ("non_finite", diag.fmt(st.non_finite)),
+                      ("time_resets", diag.fmt(st.time_resets)),
+                      ("marker_batches", diag.fmt(st.marker_batches)),
+                      ("mesh_updates", diag.fmt(st.mesh_updates)),
+                      ("marker_subscribers", diag.fmt(self._marker_subscribers()))]
+            statuses = [diag.to_status(f"{name}: model", level, msg, m.label, values)]
+            statuses += [diag.report_status(r, name, m.label) for r in self._reports]
+            stamp = self.get_clock().now().to_msg()
+            self._agg_pub.publish(diag.diagnostic_array(statuses, stamp.sec, stamp.nanosec))
+
+    def _on_reload(self, request, response):
+        with self._lock:
+            try:
+                new = self._build(self._cfg)
+            except (SceneError, OSError, KeyError, ValueError) as exc:
+                response.success = False
+                response.message = (f"reload failed, still running the previous scene "
+                                    f"({self._m.label}): {_message(exc)}")
+                self.get_logger().error(response.message)
+                return response
+            self._install(new)
+            sc = new.scene
+            response.success = True
+            response.message = (f"reloaded {new.label}: {len(sc.muscle_names)} muscles "
+                                f"{sc.muscle_names}")
+            self.get_logger().info(response.message)
+        return response
+
+
+def _one_line(exc: BaseException) -> str:
+    return _message(exc).replace("\n", "; ")
+
+
+def _message(exc: BaseException) -> str:
+    """What went wrong, for a person (KeyError without its quotes, a hint for the
+    YAML integer given to a double parameter)."""
+    text = str(exc.args[0]) if isinstance(exc, KeyError) and exc.args else str(exc)
+    if isinstance(exc, ParameterException) and "expecting type 'DOUBLE'" in text:
+        text += " (write doubles with a decimal point: 2.0, not 2)"
+    return text.strip() or type(exc).__name__
+
+
+def main(args=None) -> int:
+    """Entry point of ``muscle_node`` (Jazzy style: init, spin, clean up)."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = MuscleNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (SceneError, OSError, KeyError, ValueError,
+            ParameterException) as exc:
+        # a scene that cannot be loaded or a bad parameter: say why, exit 1
+        rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {_message(exc)}")
+        code = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(main())

@@ -1,0 +1,255 @@
+"""End-to-end cost of the node: JointState received -> every Marker and diagnostics out.
+
+What it is for: the figure a user of the node sees, measured inside one
+process on an isolated domain. A driver node publishes JointState and a probe
+receives the node's outputs raw (no deserialisation on the probe side); the
+node and the probe spin in separate executor threads.
+
+Two measurements per configuration:
+
+* **closed loop**: publish one posture, wait until its diagnostics and one
+  Marker per muscle (same stamp) have arrived, repeat; gives the latency
+  distribution (median, 99th percentile) and the serialized update rate.
+* **flood**: publish postures at twice the closed-loop rate for a few
+  seconds (the subscription is best effort, depth 5, so what the node cannot
+  take is dropped); gives the sustained update rate of the node.
+
+Configurations: with a marker subscriber (meshes and Markers built and
+published) and without (action lines and diagnostics only).
+
+    python -m muscle_ros.ros.node_bench [SCENE] [--updates 500] [--flood 3]
+
+Prints the machine and the figures; asserts nothing.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import random
+import struct
+import sys
+import threading
+import time
+
+import numpy as np
+
+__all__ = ["run_node_bench", "machine_description", "main"]
+
+
+def machine_description() -> str:
+    """CPU model, cores, Python, rclpy, RMW: one line."""
+    cpu = platform.processor() or "?"
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    try:
+        from importlib.metadata import version
+        rclpy_v = version("ros-jazzy-rclpy")
+    except Exception:                               # noqa: BLE001 - colcon install
+        rclpy_v = "?"
+    try:
+        from rclpy.utilities import get_rmw_implementation_identifier
+        rmw = get_rmw_implementation_identifier()
+    except Exception:                               # noqa: BLE001
+        rmw = os.environ.get("RMW_IMPLEMENTATION", "?")
+    from ..model import kernels
+    return (f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, "
+            f"Python {platform.python_version()}, rclpy {rclpy_v}, {rmw}, "
+            f"numba kernels {'on' if kernels.AVAILABLE else 'off'}")
+
+
+def _stamp_of(data: bytes) -> tuple[int, int]:
+    return struct.unpack_from("<iI", data, 4)
+
+
+def _measure(scene_file, scene_yaml, markers: bool, updates: int, warmup: int,
+             flood_sec: float, domain_id: int) -> dict:
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from rclpy.signals import SignalHandlerOptions
+    from sensor_msgs.msg import JointState
+    from visualization_msgs.msg import Marker
+
+    from .demo import demo_motion
+    from .node import MuscleNode
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    overrides = [Parameter("diagnostics_rate", value=0.0)]
+    if scene_yaml:
+        overrides.append(Parameter("scene_yaml", value=scene_yaml))
+    if scene_file:
+        overrides.append(Parameter("scene_file", value=os.fspath(scene_file)))
+    node = MuscleNode(context=ctx, parameter_overrides=overrides)
+    probe = rclpy.create_node("bench_probe", context=ctx)
+    names = node.scene.joint_names
+    n_muscles = len(node.scene.muscle_names)
+    motion = demo_motion(names)
+    pub = probe.create_publisher(JointState, "joint_states", qos_profile_sensor_data)
+
+    lock = threading.Condition()
+    pending = {}          # stamp -> [markers seen, diagnostics seen]
+    done = {}             # stamp -> perf_counter_ns when complete
+    counts = {"diag": 0, "markers": 0}
+
+    def complete(stamp):
+        got = pending.get(stamp)
+        if got and got[1] and (got[0] >= n_muscles or not markers):
+            done[stamp] = time.perf_counter_ns()
+            lock.notify_all()
+
+    def on_marker(data):
+        stamp = _stamp_of(data)
+        with lock:
+            counts["markers"] += 1
+            if stamp in pending:
+                pending[stamp][0] += 1
+                complete(stamp)
+
+    def on_diag(data):
+        stamp = _stamp_of(data)
+        with lock:
+            counts["diag"] += 1
+            if stamp in pending:
+                pending[stamp][1] = True
+                complete(stamp)
+
+    reliable = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+    if markers:
+        probe.create_subscription(Marker, "muscle_markers", on_marker, reliable, raw=True)
+    probe.create_subscription(DiagnosticArray, "muscle_diagnostics", on_diag, reliable, raw=True)
+
+    ex_node, ex_probe = SingleThreadedExecutor(context=ctx), SingleThreadedExecutor(context=ctx)
+    ex_node.add_node(node)
+    ex_probe.add_node(probe)
+    threads = [threading.Thread(target=e.spin, daemon=True) for e in (ex_node, ex_probe)]
+    for th in threads:
+        th.start()
+    out = {"markers": markers, "muscles": n_muscles, "joints": len(names)}
+    try:
+        deadline = time.monotonic() + 20.0
+        while pub.get_subscription_count() == 0 or (
+                markers and node._marker_pub.get_subscription_count() == 0):
+            if time.monotonic() > deadline:
+                raise RuntimeError("the node and the probe never matched")
+            time.sleep(0.01)
+
+        def msg_at(i):
+            m = JointState()
+            m.header.stamp.sec, m.header.stamp.nanosec = 1000 + i, 0
+            m.name = names
+            q = motion(0.01 * i)
+            q[0] += 1e-9 * i              # never an identical posture (no republication)
+            m.position = q.tolist()
+            return m
+
+        lat = []
+        total = warmup + updates
+        t_begin = None
+        for i in range(total):
+            msg = msg_at(i)
+            stamp = (1000 + i, 0)
+            with lock:
+                pending[stamp] = [0, False]
+            if i == warmup:
+                t_begin = time.perf_counter_ns()
+            t0 = time.perf_counter_ns()
+            pub.publish(msg)
+            with lock:
+                ok = lock.wait_for(lambda s=stamp: s in done, timeout=2.0)
+            while not ok:                 # best effort: a message lost in discovery
+                pub.publish(msg)
+                with lock:
+                    ok = lock.wait_for(lambda s=stamp: s in done, timeout=2.0)
+            if i >= warmup:
+                lat.append((done[stamp] - t0) * 1e-6)
+        t_end = time.perf_counter_ns()
+        lat = np.array(lat)
+        out.update(closed_loop_rate=updates / ((t_end - t_begin) * 1e-9),
+                   latency_median_ms=float(np.median(lat)),
+                   latency_p99_ms=float(np.percentile(lat, 99)),
+                   latency_max_ms=float(lat.max()))
+
+        # flood: twice the closed-loop rate for flood_sec, paced (an unpaced loop in
+        # this process would take the GIL from the node it measures)
+        rate = 2.0 * out["closed_loop_rate"]
+        u0 = node.stats.updates
+        sent = 0
+        t0 = time.monotonic()
+        base = total + 10
+        while time.monotonic() - t0 < flood_sec:
+            pub.publish(msg_at(base + sent))
+            sent += 1
+            wait = t0 + sent / rate - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+        elapsed = time.monotonic() - t0
+        time.sleep(0.5)
+        out.update(flood_sent=sent, flood_sent_rate=sent / elapsed,
+                   flood_update_rate=(node.stats.updates - u0) / elapsed)
+    finally:
+        for e in (ex_node, ex_probe):
+            e.shutdown(timeout_sec=5.0)
+        for th in threads:
+            th.join(timeout=10.0)
+        node.destroy_node()
+        probe.destroy_node()
+        ctx.try_shutdown()
+    return out
+
+
+def run_node_bench(scene_file: str | None = None, scene_yaml: str | None = None,
+                   updates: int = 500, warmup: int = 50, flood_sec: float = 3.0,
+                   domain_id: int | None = None, stream=None) -> list[dict]:
+    """Measure and print both configurations; returns their figure dicts."""
+    stream = stream or sys.stdout
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")
+    if domain_id is None:
+        domain_id = random.randint(1, 200)
+    if not scene_file and not scene_yaml:
+        from ..model import bundled_scene_path
+        scene_file = bundled_scene_path()
+    label = os.path.basename(scene_file) if scene_file and not scene_yaml else "scene_yaml"
+    stream.write(f"machine: {machine_description()}\n")
+    stream.write(f"scene: {label}; {updates} closed-loop updates after {warmup} warm-up, "
+                 f"{flood_sec:.0f} s flood\n")
+    results = []
+    for markers in (True, False):
+        r = _measure(scene_file, scene_yaml, markers, updates, warmup, flood_sec, domain_id)
+        results.append(r)
+        what = "markers + diagnostics" if markers else "diagnostics only    "
+        stream.write(
+            f"  {what}: {r['muscles']} muscles, closed loop {r['closed_loop_rate']:7.0f} "
+            f"updates/s, latency median {r['latency_median_ms']:.2f} ms, "
+            f"p99 {r['latency_p99_ms']:.2f} ms (max {r['latency_max_ms']:.1f}); "
+            f"flood: {r['flood_update_rate']:.0f} updates/s processed of "
+            f"{r['flood_sent_rate']:.0f}/s sent\n")
+    stream.flush()
+    return results
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m muscle_ros.ros.node_bench",
+                                description=__doc__.split("\n\n")[0])
+    p.add_argument("scene", nargs="?", default=None,
+                   help="scene YAML file (default: the bundled arm scene)")
+    p.add_argument("--updates", type=int, default=500, help="closed-loop updates (default 500)")
+    p.add_argument("--warmup", type=int, default=50, help="updates not timed (default 50)")
+    p.add_argument("--flood", type=float, default=3.0, help="flood duration, s (default 3)")
+    args = p.parse_args(argv)
+    run_node_bench(args.scene, updates=args.updates, warmup=args.warmup, flood_sec=args.flood)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

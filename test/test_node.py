@@ -1,0 +1,587 @@
+"""The ROS 2 node end to end, without launch: JointState in, Markers and diagnostics out.
+
+Each test gets an isolated context (``ros`` fixture in conftest.py), runs the
+node on the small inline scene ``TEST_SCENE`` and talks to it through a probe
+node: markers are received raw and read with the codec.
+"""
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from conftest import TEST_SCENE, WAIT_SEC, to_stamp, wait_for
+
+rclpy = pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.serialization import deserialize_message  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
+
+from muscle_ros.ros import diagnostics as diag  # noqa: E402
+from muscle_ros.ros.marker_codec import (decode_marker_array_points,  # noqa: E402
+                                         decode_triangle_list_points)
+from muscle_ros.ros.node import action_line_tube, load_scene  # noqa: E402
+
+FLEX = {"elbow_flexion": 1.2, "shoulder_abduction": 0.0}
+REST = {"elbow_flexion": 0.0, "shoulder_abduction": 0.0}
+# Nearly straight: not the rest posture, whose markers the node may already have
+# published (to a subscriber that arrived before any input) and then rightly does
+# not republish when the first message repeats it.
+STRAIGHT = {"elbow_flexion": 0.05, "shoulder_abduction": 0.0}
+
+
+# -- helpers -------------------------------------------------------------------
+def decode(raw: bytes) -> SimpleNamespace:
+    """Header fields through rclpy, vertex data through the codec."""
+    msg = deserialize_message(raw, Marker)
+    points, colors = decode_triangle_list_points(raw)
+    return SimpleNamespace(ns=msg.ns, frame_id=msg.header.frame_id, action=msg.action,
+                           type=msg.type, stamp=(msg.header.stamp.sec, msg.header.stamp.nanosec),
+                           points=np.array(points), colors=np.array(colors))
+
+
+def latest_markers(rec, stamp=None) -> dict:
+    """ns -> the last TRIANGLE_LIST marker received (with ``stamp``, if given)."""
+    out = {}
+    for raw in rec.snapshot():
+        m = decode(raw)
+        if m.action == Marker.DELETEALL:
+            continue
+        if stamp is None or m.stamp == stamp:
+            out[m.ns] = m
+    return out
+
+
+def wait_markers(rec, stamp, names, timeout=WAIT_SEC) -> dict:
+    assert wait_for(lambda: set(names) <= set(latest_markers(rec, stamp)), timeout), \
+        f"markers {names} with stamp {stamp} not received; got {list(latest_markers(rec))}"
+    return latest_markers(rec, stamp)
+
+
+def diag_for(rec, stamp) -> dict:
+    """Status name -> DiagnosticStatus of the array stamped ``stamp``."""
+    for arr in reversed(rec.snapshot()):
+        if (arr.header.stamp.sec, arr.header.stamp.nanosec) == stamp:
+            return {s.name: s for s in arr.status}
+    raise AssertionError(f"no diagnostics stamped {stamp}")
+
+
+def values(status) -> dict:
+    return {kv.key: kv.value for kv in status.values}
+
+
+def started(ros, markers=True, **params):
+    node = ros.start_muscle_node(**params)
+    mrec = ros.listen_markers() if markers else None
+    drec = ros.listen_diagnostics()
+    ros.wait_connected(node, markers=markers)
+    return node, mrec, drec
+
+
+# -- pure helpers (no ROS graph) ---------------------------------------------------
+def test_muscle_report_levels_and_values():
+    m = SimpleNamespace(name="b", length=0.9, rest_length=1.0, elongation=np.array([1.0, 0.8]),
+                        iterations=3, residual=1e-9, volume=None, rest_volume=None)
+    r = diag.muscle_report(m, 0.05, 0.3)
+    assert r.level == diag.WARN and "shortened" in r.message
+    keys = [k for k, _ in r.values]
+    assert keys == ["length", "rest_length", "length_ratio", "elongation_min", "elongation_max",
+                    "elongation_mean", "iterations", "residual"]
+    assert all(np.isfinite(float(v)) for _, v in r.values)
+    assert diag.muscle_report(m, 0.2, 0.3).level == diag.OK
+    m.length, m.volume, m.rest_volume = 1.5, 2.0, 2.5
+    r = diag.muscle_report(m, 0.2, 0.3)
+    assert r.level == diag.WARN and "lengthened" in r.message
+    assert dict(r.values)["volume_ratio"] == "0.8"
+    m.residual = float("nan")
+    r = diag.muscle_report(m, 0.2, 0.3)
+    assert r.level == diag.ERROR and "residual" not in dict(r.values)
+    assert diag.level_byte(diag.WARN) == DiagnosticStatus.WARN == b"\x01"
+
+
+def test_strain_colours_map_the_range():
+    c = diag.strain_rgba([0.5, 0.7, 1.0, 1.3, 2.0, np.nan], 0.3, 0.3, alpha=0.5)
+    assert c.shape == (6, 4) and c.dtype == np.float32
+    assert ((c >= 0) & (c <= 1)).all()
+    np.testing.assert_allclose(c[0], c[1])            # saturates at the range limit
+    np.testing.assert_allclose(c[3], c[4])
+    np.testing.assert_allclose(c[2], c[5])            # NaN -> rest colour
+    assert c[1, 2] > c[1, 0] and c[3, 0] > c[3, 2]    # blue shortened, red lengthened
+    np.testing.assert_allclose(c[:, 3], 0.5)
+
+
+def test_action_line_tube_is_a_tube_around_the_line():
+    nodes = np.array([[0.0, 0, 0], [0, 0, 0.1], [0.05, 0, 0.2], [0.05, 0.05, 0.3]])
+    v, tri = action_line_tube(nodes, 0.01, 8)
+    assert v.shape == (32, 3) and tri.shape == (2 * 8 * 3, 3)
+    dist = np.linalg.norm(v.reshape(4, 8, 3) - nodes[:, None, :], axis=2)
+    np.testing.assert_allclose(dist, 0.01, rtol=1e-9)
+    assert tri.min() == 0 and tri.max() == 31
+
+
+def test_load_scene_precedence_subset_and_lod(tmp_path):
+    other = tmp_path / "other.yaml"
+    other.write_text(TEST_SCENE.replace("name: slider", "name: other_slider"))
+    scene, label = load_scene(str(other), TEST_SCENE)
+    assert label == "scene_yaml" and "slider" in scene.muscle_names
+    scene, label = load_scene(str(other))
+    assert label == "other.yaml" and "other_slider" in scene.muscle_names
+    scene, _ = load_scene("", TEST_SCENE, ["triceps"], lod=0.5)
+    assert scene.muscle_names == ["triceps"]
+    assert (scene.spec.muscles[0].mesh.rings, scene.spec.muscles[0].mesh.sides) == (6, 4)
+
+
+# -- the node ----------------------------------------------------------------------
+def test_markers_and_diagnostics_follow_elbow_flexion(ros):
+    node, mrec, drec = started(ros)
+    rest_stamp, flex_stamp = to_stamp(100.0), to_stamp(100.5)
+    ros.send(drec, STRAIGHT, 100.0)
+    rest = wait_markers(mrec, rest_stamp, ["biceps", "triceps", "slider"])
+    ros.send(drec, FLEX, 100.5)
+    flex = wait_markers(mrec, flex_stamp, ["biceps", "triceps", "slider"])
+
+    for m in list(rest.values()) + list(flex.values()):
+        assert m.frame_id == "test_base" and m.type == Marker.TRIANGLE_LIST
+        assert len(m.points) > 0 and len(m.points) % 3 == 0
+        assert np.isfinite(m.points).all()
+    # the same triangles, moved: the distal (forearm-bound) end moves, the origin stays
+    b0, b1 = rest["biceps"].points, flex["biceps"].points
+    assert b0.shape == b1.shape
+    disp = np.linalg.norm(b1 - b0, axis=1)
+    z = b0[:, 2]
+    top, bottom = z >= np.quantile(z, 0.9), z <= np.quantile(z, 0.1)
+    assert np.median(disp[bottom]) > 0.02
+    assert np.median(disp[top]) < 0.2 * np.median(disp[bottom])
+    # flexion brings the insertion forward (+x)
+    assert b1[bottom, 0].mean() > b0[bottom, 0].mean() + 0.02
+    # the slider does not care about the elbow
+    np.testing.assert_allclose(rest["slider"].points, flex["slider"].points, atol=1e-9)
+
+    d0, d1 = diag_for(drec, rest_stamp), diag_for(drec, flex_stamp)
+    assert set(d0) == {"muscle_node: biceps", "muscle_node: triceps", "muscle_node: slider"}
+    v0, v1 = values(d0["muscle_node: biceps"]), values(d1["muscle_node: biceps"])
+    assert float(v1["length"]) < float(v0["length"]) - 0.01          # biceps shortens
+    assert float(values(d1["muscle_node: triceps"])["length"]) > \
+        float(values(d0["muscle_node: triceps"])["length"])           # triceps lengthens
+    assert float(v0["rest_length"]) == pytest.approx(float(v1["rest_length"]))
+    for st in list(d0.values()) + list(d1.values()):
+        assert st.hardware_id
+        for kv in st.values:
+            assert np.isfinite(float(kv.value)), (st.name, kv.key, kv.value)
+        assert {"length", "rest_length", "elongation_min", "elongation_max", "elongation_mean",
+                "iterations", "residual"} <= set(values(st))
+    # out of the physiological range: WARN (level is the byte constant on the wire)
+    assert d0["muscle_node: biceps"].level == DiagnosticStatus.OK
+    assert d1["muscle_node: biceps"].level == DiagnosticStatus.WARN
+    assert d1["muscle_node: triceps"].level == DiagnosticStatus.OK
+    arr = [a for a in drec.snapshot() if (a.header.stamp.sec, a.header.stamp.nanosec) == flex_stamp]
+    assert arr[-1].header.frame_id == "test_base"
+
+
+def test_shoulder_abduction_and_forearm_twist(ros):
+    node, mrec, drec = started(ros)
+    ros.send(drec, STRAIGHT, 1.0)
+    rest = wait_markers(mrec, to_stamp(1.0), ["triceps"])
+    ros.send(drec, {"shoulder_abduction": 0.8}, 2.0)
+    abd = wait_markers(mrec, to_stamp(2.0), ["triceps"])
+    # abduction about x swings the humerus sideways (y)
+    assert np.abs(abd["triceps"].points[:, 1] - rest["triceps"].points[:, 1]).max() > 0.05
+    # the forearm twist moves no muscle of this scene: the triceps stays where it was
+    ros.send(drec, {"shoulder_abduction": 0.8, "forearm_pronation": 1.0}, 3.0)
+    assert node.scene.joints.values[node.scene.joint_names.index("forearm_pronation")] == 1.0
+    twist = wait_markers(mrec, to_stamp(3.0), ["triceps"])
+    np.testing.assert_allclose(twist["triceps"].points, abd["triceps"].points, atol=1e-9)
+
+
+def test_frame_id_parameter_overrides_the_scene(ros):
+    node, mrec, drec = started(ros, frame_id="world_override")
+    ros.send(drec, FLEX, 5.0)
+    ms = wait_markers(mrec, to_stamp(5.0), ["biceps"])
+    assert ms["biceps"].frame_id == "world_override"
+    assert drec.snapshot()[-1].header.frame_id == "world_override"
+    assert node.set_parameters([Parameter("frame_id", value="")])[0].successful
+    ros.send(drec, REST, 6.0)
+    ms = wait_markers(mrec, to_stamp(6.0), ["biceps"])
+    assert ms["biceps"].frame_id == "test_base"
+
+
+def test_muscle_subset(ros):
+    node, mrec, drec = started(ros, muscles=["biceps"])
+    assert node.scene.muscle_names == ["biceps"]
+    ros.send(drec, FLEX, 7.0)
+    wait_markers(mrec, to_stamp(7.0), ["biceps"])
+    assert set(latest_markers(mrec)) == {"biceps"}
+    assert set(diag_for(drec, to_stamp(7.0))) == {"muscle_node: biceps"}
+    # live change to another subset, and an unknown name rejected with a reason
+    ok = node.set_parameters([Parameter("muscles", value=["triceps", "slider"])])[0]
+    assert ok.successful, ok.reason
+    assert node.scene.muscle_names == ["triceps", "slider"]
+    bad = node.set_parameters([Parameter("muscles", value=["bicep"])])[0]
+    assert not bad.successful and "bicep" in bad.reason
+    assert node.scene.muscle_names == ["triceps", "slider"]
+    ros.send(drec, REST, 8.0)
+    assert set(diag_for(drec, to_stamp(8.0))) == {"muscle_node: triceps", "muscle_node: slider"}
+    # the joint values survived the rebuild
+    everything = node.set_parameters([Parameter("muscles", Parameter.Type.STRING_ARRAY, [])])[0]
+    assert everything.successful and len(node.scene.muscle_names) == 3
+
+
+def test_identical_postures_are_not_recomputed_or_republished(ros):
+    node, mrec, drec = started(ros)
+    ros.send(drec, FLEX, 10.0)
+    wait_markers(mrec, to_stamp(10.0), ["biceps", "triceps", "slider"])
+    recomputed, batches, n_markers = node.stats.recomputed, node.stats.marker_batches, len(mrec)
+    ros.send(drec, FLEX, 10.1)
+    ros.send(drec, FLEX, 10.2)
+    assert node.stats.recomputed == recomputed
+    time.sleep(0.3)                      # room for a (wrong) trailing publication
+    assert node.stats.marker_batches == batches and len(mrec) == n_markers
+    # but diagnostics go out per update, stamped with each input
+    diag_for(drec, to_stamp(10.1))
+    diag_for(drec, to_stamp(10.2))
+    ros.send(drec, REST, 10.3)
+    wait_markers(mrec, to_stamp(10.3), ["biceps"])
+
+
+def test_max_marker_rate_decouples_markers_from_a_fast_stream(ros):
+    node, mrec, drec = started(ros, max_marker_rate=10.0)
+    n = 20
+    for i in range(n):                   # 50 Hz of message time, each posture different
+        ros.send(drec, {"elbow_flexion": 0.05 * (i + 1)}, 200.0 + 0.02 * i)
+    during = node.stats.marker_batches
+    assert node.stats.updates == n and node.stats.recomputed == n
+    assert 4 <= during <= 8, during      # 0.4 s at 10 Hz (+ a trailing one if the loop stalled)
+    # meshes were asked for only on the published updates
+    assert node.stats.mesh_updates <= during + 1
+    # the last posture is not lost: it goes out once the stream is idle
+    last = to_stamp(200.0 + 0.02 * (n - 1))
+    wait_markers(mrec, last, ["biceps", "triceps", "slider"])
+    # a live change to 0 publishes every update
+    assert node.set_parameters([Parameter("max_marker_rate", value=0.0)])[0].successful
+    before = node.stats.marker_batches
+    for i in range(5):
+        ros.send(drec, {"elbow_flexion": 0.3 + 0.05 * i}, 300.0 + 0.001 * i)
+    assert node.stats.marker_batches - before >= 5
+
+
+def test_meshes_only_while_someone_subscribes(ros):
+    node, _, drec = started(ros, markers=False)
+    # what the core is asked for: scene.update(positions, t, meshes=...)
+    calls, core_update = [], node.scene.update
+
+    def update(positions=None, t=None, meshes=True):
+        calls.append(meshes)
+        return core_update(positions, t)
+    node.scene.update, node._m.takes_meshes = update, True
+    for i in range(3):
+        ros.send(drec, {"elbow_flexion": 0.2 * i}, 20.0 + i)
+    assert node.stats.updates == 3 and calls == [False, False, False]
+    assert node.stats.mesh_updates == 0 and node.stats.line_updates == 3
+    assert node.stats.marker_batches == 0
+    # action lines and diagnostics still ran
+    assert float(values(diag_for(drec, to_stamp(22.0))["muscle_node: biceps"])["length"]) < \
+        float(values(diag_for(drec, to_stamp(20.0))["muscle_node: biceps"])["length"])
+    mrec = ros.listen_markers()
+    ros.wait_connected(node)
+    ros.send(drec, {"elbow_flexion": 1.0}, 30.0)
+    wait_markers(mrec, to_stamp(30.0), ["biceps", "triceps", "slider"])
+    assert node.stats.mesh_updates >= 1 and calls[-1] is True
+
+
+def test_core_meshes_become_the_marker_geometry(ros):
+    """Once the core returns vertices/triangles (and colours), markers are their soup."""
+    node = ros.start_muscle_node()
+    rng = np.random.default_rng(3)
+    verts = rng.normal(size=(10, 3))
+    tris = rng.integers(0, 10, size=(7, 3))
+    r = SimpleNamespace(name="biceps", vertices=verts, triangles=tris, colors=None,
+                        nodes=np.zeros((4, 3)), elongation=np.ones(3), length_ratio=0.9)
+    pts, cols = node._soup(r)
+    np.testing.assert_array_equal(pts, verts[tris].reshape(-1, 3))
+    assert cols is None
+    assert node.set_parameters([Parameter("strain_colors", value=True)])[0].successful
+    pts, cols = node._soup(r)                      # no colours from the core: uniform strain
+    assert cols.shape == (21, 4) and np.ptp(cols, axis=0).max() == 0
+    r.colors = rng.uniform(size=(10, 4)).astype(np.float32)
+    pts, cols = node._soup(r)
+    np.testing.assert_allclose(cols, r.colors[tris].reshape(-1, 4))
+    bad = SimpleNamespace(name="b", length=1.0, rest_length=1.0, residual=0.0,
+                          nodes=np.zeros((2, 3)), elongation=np.ones(1),
+                          vertices=np.array([[np.nan, 0.0, 0.0]]))
+    assert not diag.result_is_finite([bad])
+    bad.vertices = np.zeros((1, 3))
+    assert diag.result_is_finite([bad])
+
+
+def test_latched_array_reaches_late_subscribers(ros):
+    node, _, drec = started(ros, markers=False)
+    ros.send(drec, FLEX, 40.0)
+    assert node.stats.marker_batches == 0
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    late = ros.listen(MarkerArray, "muscle_markers_array", raw=True, qos=latched)
+    # the stream is idle: the node publishes the current scene for the newcomer
+    assert wait_for(lambda: len(late) > 0), "late subscriber got no MarkerArray"
+    arr = deserialize_message(late.snapshot()[-1], MarkerArray)
+    assert arr.markers[0].action == Marker.DELETEALL
+    assert {m.ns for m in arr.markers[1:]} == {"biceps", "triceps", "slider"}
+    assert all((m.header.stamp.sec, m.header.stamp.nanosec) == to_stamp(40.0)
+               for m in arr.markers)
+    pts = decode_marker_array_points(late.snapshot()[-1])
+    assert len(pts) == 4 and all(np.isfinite(p).all() and len(p) % 3 == 0 for p, _ in pts[1:])
+    batches = node.stats.marker_batches
+    # a second late subscriber gets the stored message without a new publication
+    later = ros.listen(MarkerArray, "muscle_markers_array", raw=True, qos=latched)
+    assert wait_for(lambda: len(later) > 0)
+    assert later.snapshot()[-1] == late.snapshot()[-1]
+    assert node.stats.marker_batches == batches
+
+
+def test_strain_colors_and_colour_parameter(ros):
+    node, mrec, drec = started(ros, color=[0.1, 0.2, 0.3, 0.9])
+    ros.send(drec, FLEX, 50.0)
+    ms = wait_markers(mrec, to_stamp(50.0), ["biceps"])
+    assert len(ms["biceps"].colors) == 0
+    raw = [r for r in mrec.snapshot() if decode(r).ns == "biceps"][-1]
+    c = deserialize_message(raw, Marker).color
+    np.testing.assert_allclose([c.r, c.g, c.b, c.a], [0.1, 0.2, 0.3, 0.9], atol=1e-6)
+    assert node.set_parameters([Parameter("strain_colors", value=True)])[0].successful
+    ros.send(drec, {"elbow_flexion": 1.3}, 51.0)
+    ms = wait_markers(mrec, to_stamp(51.0), ["biceps", "triceps"])
+    col = ms["biceps"].colors
+    assert col.shape == (len(ms["biceps"].points), 4)
+    assert ((col >= 0) & (col <= 1)).all()
+    np.testing.assert_allclose(col[:, 3], 0.9, atol=1e-6)
+    # a shortened biceps has blue in it, a lengthened triceps red
+    assert (col[:, 2] > col[:, 0] + 0.05).any()
+    tcol = ms["triceps"].colors
+    assert (tcol[:, 0] > tcol[:, 2] + 0.01).any()
+
+
+def test_parameter_validation(ros):
+    node, mrec, drec = started(ros)
+    rejected = {
+        "tolerance": -1.0, "max_iterations": -3, "time_step": 5.0, "max_marker_rate": -1.0,
+        "mode": "fast", "color": [1.5, 0.0, 0.0, 1.0], "volume_rule": "bogus",
+        "diagnostics_rate": 1000.0,
+    }
+    for name, value in rejected.items():
+        res = node.set_parameters([Parameter(name, value=value)])[0]
+        assert not res.successful and res.reason, name
+    assert not node.set_parameters([Parameter("color", value=[1.0, 0.0, 0.0])])[0].successful
+    assert not node.set_parameters([Parameter("tolerance", value=1)])[0].successful  # int
+    assert "mode" in node.set_parameters([Parameter("mode", value="fast")])[0].reason
+    assert not node.set_parameters([Parameter("lod", value=2.0)])[0].successful      # read-only
+    sv = node.scene.solver
+    assert (sv.mode, sv.tolerance, sv.max_iterations) == ("quasi_static", 1e-6, 40)
+
+    # valid changes apply without a restart
+    for name, value in [("mode", "dynamic"), ("tolerance", 1e-3), ("max_iterations", 7),
+                        ("time_step", 0.005), ("max_gap", 0.5), ("diagnostics_rate", 5.0),
+                        ("volume_rule", "paper"), ("color", [0.0, 1.0, 0.0, 1.0])]:
+        res = node.set_parameters([Parameter(name, value=value)])[0]
+        assert res.successful, (name, res.reason)
+    sv = node.scene.solver
+    assert (sv.mode, sv.tolerance, sv.max_iterations, sv.time_step, sv.max_gap) == \
+        ("dynamic", 1e-3, 7, 0.005, 0.5)
+    ros.send(drec, FLEX, 60.0)
+    ros.send(drec, FLEX, 60.1)
+    # 0 / empty goes back to the scene file's values
+    for name, value in [("mode", ""), ("tolerance", 0.0), ("max_iterations", 0)]:
+        assert node.set_parameters([Parameter(name, value=value)])[0].successful
+    sv = node.scene.solver
+    assert (sv.mode, sv.tolerance, sv.max_iterations) == ("quasi_static", 1e-6, 40)
+
+    # through the parameter service, as `ros2 param set` would
+    req = SetParameters.Request()
+    req.parameters = [Parameter("mode", value="warp").to_parameter_msg()]
+    res = ros.call_service(SetParameters, "/muscle_node/set_parameters", req)
+    assert not res.results[0].successful and "mode" in res.results[0].reason
+    req.parameters = [Parameter("max_marker_rate", value=30.0).to_parameter_msg()]
+    res = ros.call_service(SetParameters, "/muscle_node/set_parameters", req)
+    assert res.results[0].successful and node._gate.rate == 30.0
+
+
+def test_lod_scales_the_geometry(ros):
+    counts = {}
+    for lod in (1.0, 0.5):
+        node = ros.start_muscle_node(lod=lod)
+        mrec, drec = ros.listen_markers(), ros.listen_diagnostics()
+        ros.wait_connected(node)
+        t = 70.0 + lod
+        ros.send(drec, FLEX, t)
+        counts[lod] = len(wait_markers(mrec, to_stamp(t), ["biceps"])["biceps"].points)
+        mesh = node.scene.spec.muscles[0].mesh
+        assert (mesh.rings, mesh.sides) == ((12, 8) if lod == 1.0 else (6, 4))
+        assert not node.set_parameters([Parameter("lod", value=2.0)])[0].successful
+        ros.remove(node)
+    assert counts[0.5] < counts[1.0]
+
+
+def test_reload_service_good_and_broken_file(ros, tmp_path):
+    path = tmp_path / "scene.yaml"
+    path.write_text(TEST_SCENE)
+    node, mrec, drec = started(ros, scene_yaml=None, scene_file=str(path))
+    ros.send(drec, FLEX, 80.0)
+    assert node.scene.muscle_names == ["biceps", "triceps", "slider"]
+    res = ros.call_service(Trigger, "/muscle_node/reload")
+    assert res.success, res.message
+
+    path.write_text(TEST_SCENE.replace("name: slider", "name: glider"))
+    res = ros.call_service(Trigger, "/muscle_node/reload")
+    assert res.success and "glider" in res.message
+    assert node.scene.muscle_names == ["biceps", "triceps", "glider"]
+    # joint positions carried over; the new muscle shows up
+    i = node.scene.joint_names.index("elbow_flexion")
+    assert node.scene.joints.values[i] == pytest.approx(1.2)
+    wait_markers(mrec, to_stamp(80.0), ["glider"])
+
+    path.write_text(TEST_SCENE.replace("bone: torso}", "bone: torsoo}", 1))
+    res = ros.call_service(Trigger, "/muscle_node/reload")
+    assert not res.success
+    assert "muscles[0].nodes[0].bone" in res.message and "torso" in res.message
+    assert node.scene.muscle_names == ["biceps", "triceps", "glider"]   # old scene runs on
+    ros.send(drec, REST, 81.0)
+    assert "muscle_node: glider" in diag_for(drec, to_stamp(81.0))
+    # changing scene_file to a broken file is rejected the same way
+    bad = tmp_path / "missing.yaml"
+    res = node.set_parameters([Parameter("scene_file", value=str(bad))])[0]
+    assert not res.successful and "missing.yaml" in res.reason
+
+
+def test_aggregate_on_slash_diagnostics(ros):
+    node, mrec, drec = started(ros, diagnostics_rate=10.0)
+    agg = ros.listen(DiagnosticArray, "/diagnostics")
+    ros.send(drec, FLEX, 90.0)
+
+    def has_muscles():
+        for arr in agg.snapshot():
+            names = {s.name for s in arr.status}
+            if {"muscle_node: model", "muscle_node: biceps"} <= names:
+                return True
+        return False
+    assert wait_for(has_muscles)
+    arr = [a for a in agg.snapshot() if len(a.status) > 1][-1]
+    model = next(s for s in arr.status if s.name == "muscle_node: model")
+    assert model.hardware_id and int(values(model)["updates"]) >= 1
+    biceps = next(s for s in arr.status if s.name == "muscle_node: biceps")
+    assert biceps.level == DiagnosticStatus.WARN
+
+
+def test_scene_yaml_takes_precedence_and_bundled_default(ros, tmp_path):
+    other = tmp_path / "other.yaml"
+    other.write_text(TEST_SCENE.replace("name: slider", "name: other_slider"))
+    node = ros.start_muscle_node(scene_file=str(other))
+    assert "slider" in node.scene.muscle_names
+    ros.remove(node)
+    from muscle_ros.model import bundled_scene_path
+    try:
+        bundled_scene_path()
+    except FileNotFoundError:
+        pytest.skip("the bundled arm scene (config/arm.yaml) is not there yet")
+    node = ros.start_muscle_node(scene_yaml=None)
+    assert len(node.scene.muscle_names) > 0
+
+
+# -- main(), as `ros2 run muscle_ros muscle_node` runs it --------------------------
+def _run_main(tmp_path, scene_text):
+    path = tmp_path / "scene.yaml"
+    path.write_text(scene_text)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(1, 200)),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="OFF", RCUTILS_LOGGING_BUFFERED_STREAM="1",
+               PYTHONUNBUFFERED="1")
+    config = os.path.join(os.path.dirname(__file__), "..", "config", "muscle_node.yaml")
+    return subprocess.Popen([sys.executable, "-m", "muscle_ros.ros.node", "--ros-args",
+                             "--params-file", config,
+                             "-p", f"scene_file:={path}", "-p", "max_marker_rate:=30.0"],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def test_main_starts_and_stops_cleanly_on_sigint(tmp_path):
+    proc = _run_main(tmp_path, TEST_SCENE)
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
+    try:
+        up = lambda: any("listening on" in ln for ln in lines)  # noqa: E731
+        assert wait_for(lambda: up() or proc.poll() is not None, timeout=60.0), "did not start"
+        assert proc.poll() is None, "".join(lines)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0, "".join(lines)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    reader.join(timeout=5)
+    assert "Traceback" not in "".join(lines)
+
+
+def test_main_reports_a_broken_scene_and_exits_1(tmp_path):
+    proc = _run_main(tmp_path, TEST_SCENE.replace("bone: torso}", "bone: torsoo}", 1))
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 1, out
+    assert "muscles[0].nodes[0].bone" in out and "Traceback" not in out
+
+
+# -- the demo --------------------------------------------------------------------------
+def test_demo_writes_mcap_and_plot(tmp_path, capsys):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from muscle_ros.ros.demo import run_demo
+    scene = tmp_path / "scene.yaml"
+    scene.write_text(TEST_SCENE)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "OFF"
+    summary = run_demo(duration=1.5, out_dir=str(tmp_path / "out"), scene_path=str(scene),
+                       domain_id=random.randint(1, 200), live=False)
+    assert summary["updates"] > 10
+    assert os.path.getsize(summary["mcap"]) > 0 and os.path.getsize(summary["plot"]) > 0
+    assert set(summary["length_ratio_range"]) == {"biceps", "triceps", "slider"}
+    lo, hi = summary["length_ratio_range"]["biceps"]
+    assert lo < 0.97 < 1.0 <= hi + 1e-9            # the elbow flexed the biceps
+    topics = {}
+    with open(summary["mcap"], "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == "ros2"
+        for schema, channel, _, msg in reader.iter_decoded_messages():
+            assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+            topics[channel.topic] = topics.get(channel.topic, 0) + 1
+            if channel.topic == "/muscle_markers" and topics[channel.topic] == 2:
+                assert msg.type == Marker.TRIANGLE_LIST and len(msg.points) % 3 == 0
+            if channel.topic == "/muscle_diagnostics":
+                assert msg.status[0].name.startswith("muscle_node: ")
+    assert {"/joint_states", "/muscle_markers", "/muscle_diagnostics",
+            "/muscle_markers_array"} <= set(topics)
+    assert "biceps" in capsys.readouterr().out
+
+
+def test_msgdef_from_introspection_decodes_like_the_msg_files():
+    """The schema fallback for installs without .msg files: same decoded fields."""
+    from mcap_ros2._dynamic import generate_dynamic
+    from rclpy.serialization import serialize_message
+
+    from muscle_ros.ros.demo import ros2_msgdef
+    m = Marker()
+    m.ns, m.type, m.header.frame_id = "biceps", Marker.TRIANGLE_LIST, "f"
+    m.points = [m.pose.position] * 3
+    m.colors = [m.color] * 3
+    data = serialize_message(m)
+    for introspection in (False, True):
+        text = ros2_msgdef("visualization_msgs/msg/Marker", introspection=introspection)
+        dec = generate_dynamic("visualization_msgs/msg/Marker", text)
+        out = dec["visualization_msgs/msg/Marker"](data)
+        assert (out.ns, out.type, out.header.frame_id, len(out.points)) == \
+            ("biceps", Marker.TRIANGLE_LIST, "f", 3)
