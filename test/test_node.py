@@ -317,7 +317,9 @@ def test_core_meshes_become_the_marker_geometry(ros):
     assert cols.shape == (21, 4) and np.ptp(cols, axis=0).max() == 0
     r.colors = rng.uniform(size=(10, 4)).astype(np.float32)
     pts, cols = node._soup(r)
-    np.testing.assert_allclose(cols, r.colors[tris].reshape(-1, 4))
+    expected = r.colors[tris].reshape(-1, 4).copy()
+    expected[:, 3] = node._cfg["color"][3]            # the colour parameter sets the alpha
+    np.testing.assert_allclose(cols, expected)
     bad = SimpleNamespace(name="b", length=1.0, rest_length=1.0, residual=0.0,
                           nodes=np.zeros((2, 3)), elongation=np.ones(1),
                           vertices=np.array([[np.nan, 0.0, 0.0]]))

@@ -12,6 +12,7 @@ muscles at once and returns per-muscle views of the state arrays.
 """
 from __future__ import annotations
 
+import copy
 import math
 import os
 from dataclasses import dataclass, field, replace
@@ -20,10 +21,25 @@ import numpy as np
 
 from . import action_line as al
 from . import fields as fieldmod
+from . import frames as framemod
+from . import mesh as meshmod
 from .scene_file import SceneSpec, load_scene_file, load_scene_text
 from .skeleton import JointPositions, Skeleton
 
 REST_TOLERANCE = 1e-10
+MAX_COORDINATE = 1e6        # m: a posture that puts a node farther away is rejected
+
+
+def _finite(result) -> bool:
+    for m in result:
+        if not (np.isfinite(m.nodes).all() and np.isfinite(m.elongation).all()
+                and math.isfinite(m.length) and math.isfinite(m.residual)):
+            return False
+        if m.vertices is not None and not np.isfinite(m.vertices).all():
+            return False
+        if m.volume is not None and not math.isfinite(m.volume):
+            return False
+    return True
 
 
 @dataclass
@@ -68,6 +84,8 @@ class UpdateResult:
     rejected_joints: list = field(default_factory=list)
     reset: bool = False          # dynamic state was reset (time went backwards)
     recomputed: bool = True      # False: identical posture, previous result returned
+    posture_rejected: bool = False  # the posture gave non-finite or absurd numbers: the
+                                    # state was rolled back and the last result returned
 
     def __getitem__(self, name) -> MuscleResult:
         return self.muscles[name]
@@ -100,6 +118,7 @@ class LineState:
     q_last: np.ndarray | None = None
     last: UpdateResult | None = None
     last_lines_only: bool = False
+    frames: framemod.FrameState = field(default_factory=framemod.FrameState)
 
 
 class Scene:
@@ -133,6 +152,16 @@ class Scene:
                                       self.solver.gravity, spec.fields)
         self._rest_bones = bone_rest
         self._relax_rest()
+        self.volume_rule = "volume"        # one of mesh.RULES: volume | paper | exact
+        self.strain_colors = False         # per-vertex strain colours in the results
+        self.frame_model = framemod.compile_frames(self.lines, self.rest_nodes, bone_rest)
+        self.mesh_model = meshmod.compile_meshes(self.lines, self.rest_nodes,
+                                                 self.frame_model.rest_frames,
+                                                 [m.mesh for m in spec.muscles])
+        mm = self.mesh_model
+        self._muscle_triangles = [mm.muscle_triangles(m) for m in range(len(mm.vert_adr))]
+        self._vertex_range = (np.array([m.shortening for m in spec.muscles])[mm.vert_muscle],
+                              np.array([m.lengthening for m in spec.muscles])[mm.vert_muscle])
 
     # -- construction -------------------------------------------------------
     @classmethod
@@ -190,11 +219,13 @@ class Scene:
         joints keep their last value. ``t`` (s): time of the posture, used by the
         dynamic mode (``None``: one internal time step after the last update).
         ``meshes=False`` skips the surface meshes (action lines only)."""
+        st = self.state
+        snapshot = (self.joints.values.copy(), st.x, st.v, st.pred, st.t, st.t0, st.steps,
+                    copy.deepcopy(st.frames))
         unknown, rejected = self.joints.set(positions or {})
         if t is not None and not math.isfinite(t):
             t = None
         q = self.joints.values
-        st = self.state
         quasi = self.solver.mode == "quasi_static"
         if quasi and st.q_last is not None and np.array_equal(q, st.q_last) and st.last \
                 and st.last.residual <= self.solver.tolerance and not (meshes and st.last_lines_only):
@@ -202,6 +233,8 @@ class Scene:
                            recomputed=False)
         bones = self.skeleton.forward(q)
         pred = al.predicted_positions(self.lines, bones)
+        if not (np.isfinite(pred).all() and np.abs(pred).max(initial=0.0) < MAX_COORDINATE):
+            return self._roll_back(snapshot, t, unknown, rejected)
         pose = fieldmod.pose_fields(self.lines.fields, bones)
         reset = False
         if quasi:
@@ -210,9 +243,26 @@ class Scene:
             iters, res, reset = self._advance(pred, pose, t)
         st.q_last = q.copy()
         st.t = t if t is not None else st.t
-        result = self._results(iters, res, t, unknown, rejected, reset)
+        if reset:
+            st.frames = framemod.FrameState()
+        result = self._results(iters, res, t, unknown, rejected, reset,
+                               bones if meshes else None)
+        if not _finite(result):
+            return self._roll_back(snapshot, t, unknown, rejected)
+        st.last_lines_only = not meshes
         st.last = result
         return result
+
+    def _roll_back(self, snapshot, t, unknown, rejected) -> UpdateResult:
+        """Undo an update whose numbers cannot be used; nothing non-finite stays."""
+        st = self.state
+        (self.joints.values[:], st.x, st.v, st.pred, st.t, st.t0, st.steps,
+         st.frames) = snapshot
+        st.q_last = None
+        last = st.last if st.last is not None else self._results(
+            0, np.zeros(len(self.lines.adr)), t, [], [], False, None)
+        return replace(last, t=t, unknown_joints=unknown, rejected_joints=rejected,
+                       recomputed=False, posture_rejected=True)
 
     def _relax(self, pred, pose):
         st, lm = self.state, self.lines
@@ -274,7 +324,7 @@ class Scene:
         st.pred = pred
         return total_it, res, reset
 
-    def _results(self, iters, res, t, unknown, rejected, reset) -> UpdateResult:
+    def _results(self, iters, res, t, unknown, rejected, reset, bones=None) -> UpdateResult:
         lm, x = self.lines, self.state.x
         d = np.diff(x, axis=0)
         seg = np.sqrt(np.einsum("ij,ij->i", d, d))
@@ -287,6 +337,23 @@ class Scene:
             out[name] = MuscleResult(name, x[a:a + n], float(lengths[m]),
                                      float(self.rest_length[m]), elong[a:a + n - 1],
                                      int(iters), float(res[m]))
+        mm = self.mesh_model
+        if bones is not None and mm.n_vertices:
+            frames = framemod.node_frames(self.frame_model, x, bones, state=self.state.frames)
+            verts = meshmod.deform_meshes(mm, x, frames, elong, self.volume_rule)
+            vols = meshmod.volumes(mm, verts)
+            cols = (meshmod.strain_colors(meshmod.vertex_elongation(mm, elong),
+                                          *self._vertex_range)
+                    if self.strain_colors else None)
+            for m, name in enumerate(lm.muscle_names):
+                if mm.vert_num[m] == 0:
+                    continue
+                r, sl = out[name], mm.vertex_slice(m)
+                r.vertices = verts[sl]
+                r.triangles = self._muscle_triangles[m]
+                if mm.closed[m]:
+                    r.volume, r.rest_volume = float(vols[m]), float(mm.rest_volume[m])
+                r.colors = None if cols is None else cols[sl]
         return UpdateResult(out, t, int(iters), float(res.max(initial=0.0)), unknown, rejected,
                             reset)
 

@@ -437,12 +437,9 @@ class MuscleNode(Node):
         scene.state.q_last = None        # the next posture is recomputed with them
 
     def _apply_volume_rule(self, scene: Scene, rule: str) -> None:
-        if hasattr(scene, "volume_rule"):
-            scene.volume_rule = rule
-        elif rule != "volume" and self._throttle.ready("volume_rule"):
-            self.get_logger().warning(
-                f"volume_rule '{rule}' is kept but this core has no meshes yet",
-                throttle_duration_sec=THROTTLE_SEC)
+        """The mesh options the core computes: volume rule and per-vertex strain colours."""
+        scene.volume_rule = rule
+        scene.strain_colors = bool(self._cfg["strain_colors"])
 
     def _install(self, new: _Loaded) -> None:
         """Swap in a new scene, keeping the joint positions the old one had."""
@@ -493,7 +490,7 @@ class MuscleNode(Node):
                 for enc in self._m.encoders.values():
                     enc.frame_id = self.frame_id
                     enc.color_rgba = cfg["color"]
-            if "volume_rule" in changed:
+            if "volume_rule" in changed or "strain_colors" in changed:
                 self._apply_volume_rule(self._m.scene, cfg["volume_rule"])
                 self._m.scene.state.q_last = None
             if "diagnostics_rate" in changed:
@@ -569,12 +566,13 @@ class MuscleNode(Node):
         result = self._update(sample.positions, t, want)
         st.updates += 1
         self._last_input_mono = time.monotonic()
-        if not diag.result_is_finite(result):
+        if result.posture_rejected or not diag.result_is_finite(result):
             st.bad_results += 1
             if self._throttle.ready("bad_result"):
                 st.warned("bad_result")
-                log.warning("the model gave non-finite numbers for this posture (a joint far "
-                            "out of range?); nothing published", throttle_duration_sec=THROTTLE_SEC)
+                log.warning("the model could not use this posture (non-finite or absurd "
+                            "numbers: a joint far out of range?); it kept the last state, "
+                            "nothing published", throttle_duration_sec=THROTTLE_SEC)
             return
         self._last_stamp, self._last_t = stamp, t
         if result.recomputed:
@@ -622,7 +620,9 @@ class MuscleNode(Node):
                 cols = np.broadcast_to(diag.strain_rgba(r.length_ratio, lo, hi, alpha),
                                        (len(pts), 4))
                 return pts, cols
-            return pts, np.clip(np.asarray(cols)[tris].reshape(-1, 4), 0.0, 1.0)
+            c = np.clip(np.asarray(cols)[tris].reshape(-1, 4), 0.0, 1.0)
+            c[:, 3] = alpha
+            return pts, c
         radius, sides = self._m.tube[r.name]
         verts, tris = action_line_tube(r.nodes, radius, sides)
         pts = verts[tris].reshape(-1, 3)

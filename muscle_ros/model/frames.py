@@ -1,0 +1,560 @@
+"""Local frames along the action lines (paper section 3.2).
+
+One right-handed orthonormal frame per action-line node, for all muscles of a
+scene at once. ``frames[n]`` is a (3, 3) matrix whose columns are the node's
+X, Y and Z axes in the scene frame.
+
+- **Z**: at an inner node the normal of the bisecting plane of its two
+  segments, ``normalise(u_in + u_out)`` with ``u`` the unit segment
+  directions; at an end node the segment tangent.
+- **X of the end nodes** (each muscle's first and last node): at rest, the
+  frame of the node's dominant bone (the bone of largest weight) is rotated
+  minimally so that the one of its six signed axes (+-X, +-Y, +-Z) closest to
+  the node's Z meets it; that frame is stored in bone coordinates. At every
+  posture it is carried by the bone and rotated minimally (exact minimal
+  rotation, :func:`rotate_min`) onto the node's new Z.
+- **X of the in-between nodes**: the first end's X is transported node by
+  node, each step a rotation that takes ``Z_i`` to ``Z_{i+1}``: the double
+  reflection of Wang et al. 2008 (default, ``method="reflection"``) or the
+  minimal rotation (``method="rotation"``). The last end's X is transported
+  backwards the same way, and the two are blended at each node by the signed
+  angle about Z between them, weighted by the arc-length ratio from the first
+  node. Each step's rotation backwards is exactly the inverse of the step
+  forwards (for both methods), so that angle is the same at every node: it is
+  the *twist* of the muscle, the angle at the last node from the forward-
+  transported X to the last end's X. We therefore transport once, forwards,
+  and turn node ``i`` by ``twist * s_i / L`` about its Z -- identical to the
+  two-way blend, half the work. Blending the angle rather than the vectors
+  means end frames twisted nearly 180 degrees apart do not cancel: the
+  in-between X turns progressively.
+
+The twist is an angle, defined modulo 2 pi. It is taken within pi of a
+reference: the muscle's rest twist by default, or ``twist_ref`` (e.g. the
+previous posture's twist, which :func:`node_frames` returns on request) so
+that a twist passing through +-180 degrees from rest does not flip the frames.
+
+Without memory (the paper's rule, the default) the frames depend on the
+posture only. Two things then cannot be continuous everywhere: the twist
+through +-180 degrees from rest, and an end frame whose segment turns by nearly
+180 degrees in its own bone's coordinates (the minimal rotation from the
+bone-carried rest Z is singular there, and ill-conditioned well before: at
+150 degrees it turns X by ~3.7 times any change of Z). An optional
+:class:`FrameState` carried from posture to posture removes both: the twist is
+unwrapped about the last one, and an end whose Z has turned more than
+END_FREE (100 degrees) from its carried rest Z is blended (smoothstep in cos,
+fully at END_TRACK = 140 degrees) toward the last posture's end X carried by
+its bone and turned minimally onto the new Z. Below END_FREE the result is the
+stateless one exactly, so the memory never drifts.
+
+Transport is vectorised: each step is a 3x3 rotation per node, computed for
+all nodes of the scene at once, and the running products along each muscle
+are a segmented prefix product (Hillis-Steele scan: ``ceil(log2(n_max))``
+batched 3x3 matrix products), so no Python loop runs over nodes.
+
+Degenerate cases (all give finite, orthonormal frames):
+
+- *Coincident nodes* (segment shorter than :data:`SEG_EPS`): the segment takes
+  the direction of the previous segment of the same muscle, or, at the start
+  of the line, of the next one; if every segment of a muscle has collapsed,
+  the rest direction of each segment carried by its first node's dominant bone.
+- *180-degree fold* (``|u_in + u_out| < FOLD_EPS``: the bisecting plane of a
+  line that turns back on itself is any plane containing the line): Z is the
+  unit vector perpendicular to the incoming segment closest to the node's rest
+  X carried by its dominant bone (its rest Y if the rest X is within 1e-3 of
+  the incoming segment). It depends continuously on the posture, and it is the
+  limit of the bisector when the line folds in the plane of that carried X
+  with the outgoing segment leaning toward it (an elbow closing in the plane
+  of its muscle's rest X): the fold is then reached and left without a jump.
+  No rule without memory can be continuous for every way of reaching a
+  perfect fold (the limit depends on the side), and a line that passes
+  *through* a fold (crosses itself) reverses its bisector by definition.
+- *Antiparallel Z* in a minimal rotation (``1 + cos < ANTI_EPS``): the
+  rotation by pi about the axis perpendicular to ``a`` closest to the rotated
+  vector, so a vector perpendicular to ``a`` (an X axis) is kept as it is. This
+  is reached when a muscle end turns half a turn relative to its own bone; as
+  for the fold, the limit there depends on the way it is approached. Double
+  reflection needs no special case (two reflections always exist).
+
+Units: metres for positions, radians for angles.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+SEG_EPS = 1e-9          # m: shorter segments are zero-length, their direction is reused
+FOLD_EPS = 1e-8         # |u_in + u_out| below this: a 180-degree fold
+ANTI_EPS = 1e-12        # (1 + cos) below this: antiparallel unit vectors
+METHODS = ("reflection", "rotation")
+END_FREE = 100.0        # deg: end Z within this of its bone-carried rest Z: the paper's end X
+END_TRACK = 140.0       # deg: beyond this, the end X is tracked from the last posture
+
+
+# ----------------------------------------------------------------------------
+# Small vector helpers (all vectorised over leading axes)
+# ----------------------------------------------------------------------------
+def _dot(a, b):
+    return np.einsum("...i,...i->...", a, b)
+
+
+_I1 = np.array([1, 2, 0])
+_I2 = np.array([2, 0, 1])
+
+
+def _cross(a, b):
+    """Cross product of (..., 3) arrays (broadcast); cheaper than np.cross on small ones."""
+    return a.take(_I1, -1) * b.take(_I2, -1) - a.take(_I2, -1) * b.take(_I1, -1)
+
+
+def _unit(v, eps=0.0):
+    """(unit vectors, norms). Vectors of norm <= eps (eps > 0) come back as they are;
+    with eps = 0 a zero vector stays zero."""
+    n = np.sqrt(_dot(v, v))
+    if eps > 0:
+        return v / np.where(n > eps, n, 1.0)[..., None], n
+    return v / np.maximum(n, 1e-300)[..., None], n
+
+
+def _any_perpendicular(a):
+    """A unit vector perpendicular to unit ``a`` (..., 3), deterministic."""
+    e = np.zeros_like(a)
+    i = np.argmin(np.abs(a), axis=-1)
+    np.put_along_axis(e, i[..., None], 1.0, axis=-1)
+    return _unit(_cross(a, e))[0]
+
+
+def rotate_min(v, a, b):
+    """Apply the minimal rotation taking unit ``a`` to unit ``b`` to ``v``.
+
+    v, a, b : (..., 3) float (broadcast). Returns (..., 3).
+
+    Rodrigues in the form ``c v + w x v + w (w . v) / (1 + c)`` with
+    ``w = a x b``, ``c = a . b`` and ``1 + c`` computed as ``|a + b|^2 / 2``
+    (accurate near antiparallel). Antiparallel (``1 + c < ANTI_EPS``): the
+    rotation by pi about the axis perpendicular to ``a`` closest to ``v``, which
+    leaves a ``v`` perpendicular to ``a`` unchanged.
+    """
+    v = np.asarray(v, dtype=np.float64)
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    ab = a + b
+    h = 0.5 * _dot(ab, ab)
+    w = _cross(a, b)
+    anti = h < ANTI_EPS
+    out = (h - 1.0)[..., None] * v + _cross(w, v) \
+        + (_dot(w, v) / np.where(anti, 1.0, h))[..., None] * w
+    if anti.any():
+        v_, a_ = np.broadcast_arrays(v, a)
+        k = v_ - _dot(v_, a_)[..., None] * a_
+        k, kn = _unit(k, 1e-12)
+        k = np.where((kn > 1e-12)[..., None], k, _any_perpendicular(a_))
+        flip = 2.0 * _dot(k, v_)[..., None] * k - v_
+        out = np.where(anti[..., None], flip, out)
+    return out
+
+
+def min_rotation(a, b):
+    """Matrix of the minimal rotation taking unit ``a`` to unit ``b``: (..., 3, 3).
+
+    Antiparallel: the rotation by pi about a deterministic perpendicular axis.
+    """
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    a, b = np.broadcast_arrays(a, b)
+    ab = a + b
+    h = 0.5 * _dot(ab, ab)
+    w = _cross(a, b)
+    k = np.zeros(a.shape[:-1] + (3, 3))
+    k[..., 0, 1], k[..., 0, 2] = -w[..., 2], w[..., 1]
+    k[..., 1, 0], k[..., 1, 2] = w[..., 2], -w[..., 0]
+    k[..., 2, 0], k[..., 2, 1] = -w[..., 1], w[..., 0]
+    anti = h < ANTI_EPS
+    out = np.eye(3) + k + (k @ k) / np.where(anti, 1.0, h)[..., None, None]
+    if np.any(anti):
+        p = _any_perpendicular(a)
+        flip = 2.0 * p[..., :, None] * p[..., None, :] - np.eye(3)
+        out = np.where(anti[..., None, None], flip, out)
+    return out
+
+
+def _reflection_step(n1, z0, z1):
+    """Double-reflection rotation (Wang et al. 2008) of one step: (..., 3, 3).
+
+    n1 : unit segment direction (the first reflection's normal: maps node i to
+    node i+1); z0, z1 : unit Z at both ends. The result maps z0 to z1 exactly.
+    """
+    eye = np.eye(3)
+    h1 = eye - 2.0 * n1[..., :, None] * n1[..., None, :]
+    t_l = z0 - 2.0 * _dot(n1, z0)[..., None] * n1
+    v2 = z1 - t_l
+    c2 = _dot(v2, v2)
+    g = np.where(c2 > 1e-30, 2.0 / np.where(c2 > 1e-30, c2, 1.0), 0.0)
+    # H2 H1 = H1 - g v2 (v2^T H1)
+    v2h1 = np.einsum("...i,...ij->...j", v2, h1)
+    return h1 - g[..., None, None] * v2[..., :, None] * v2h1[..., None, :]
+
+
+def frame_angle(f0, f1):
+    """Angle (rad) of the rotation between frames ``f0`` and ``f1`` (..., 3, 3)."""
+    c = 0.5 * (np.einsum("...ij,...ij->...", f0, f1) - 1.0)
+    return np.arccos(np.clip(c, -1.0, 1.0))
+
+
+def wrap_angle(a):
+    """Angles into (-pi, pi]."""
+    return np.pi - np.mod(np.pi - np.asarray(a, dtype=np.float64), 2.0 * np.pi)
+
+
+# ----------------------------------------------------------------------------
+# Single-curve transport: the sequential reference and accuracy studies
+# ----------------------------------------------------------------------------
+def transport(points, tangents, x0, method="reflection"):
+    """Transport ``x0`` along one polyline, node by node (a plain Python loop).
+
+    points : (K, 3) m; tangents : (K, 3) unit (the node Z axes); x0 : (3,)
+    perpendicular to ``tangents[0]``. method : ``reflection`` (double
+    reflection, Wang et al. 2008), ``rotation`` (minimal rotation of Z_i onto
+    Z_{i+1}) or ``projection`` (the direction in the next node's plane closest
+    to the previous X: the limit of the paper's circle sampling).
+    Returns (K, 3) unit X axes. The scene code (:func:`node_frames`) does the
+    same vectorised; this is its reference and the tool of the helix study.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    t = np.asarray(tangents, dtype=np.float64)
+    out = np.empty_like(p)
+    out[0] = np.asarray(x0, dtype=np.float64)
+    for i in range(len(p) - 1):
+        x = out[i]
+        if method == "reflection":
+            v1 = p[i + 1] - p[i]
+            c1 = v1 @ v1
+            if c1 > SEG_EPS * SEG_EPS:
+                x = x - (2.0 / c1) * (v1 @ x) * v1
+                tl = t[i] - (2.0 / c1) * (v1 @ t[i]) * v1
+            else:
+                tl = t[i]
+            v2 = t[i + 1] - tl
+            c2 = v2 @ v2
+            if c2 > 1e-30:
+                x = x - (2.0 / c2) * (v2 @ x) * v2
+        elif method == "rotation":
+            x = rotate_min(x, t[i], t[i + 1])
+        elif method == "projection":
+            x = x - (x @ t[i + 1]) * t[i + 1]
+        else:
+            raise ValueError(f"unknown method '{method}' (expected reflection, rotation "
+                             "or projection)")
+        x = x - (x @ t[i + 1]) * t[i + 1]
+        out[i + 1] = x / np.linalg.norm(x)
+    return out
+
+
+# ----------------------------------------------------------------------------
+# The compiled model
+# ----------------------------------------------------------------------------
+@dataclass
+class FrameModel:
+    """What the frames of a scene need, compiled once at rest (immutable).
+
+    N nodes, M muscles, B bones.
+
+    adr, num : (M,) int            first node and node count per muscle
+    node_muscle : (N,) int
+    local : (N,) int               node index within its muscle
+    first, last : (M,) int         global index of each muscle's first / last node
+    node_first, node_last : (N,) int  first / last node of each node's muscle
+    seg_real : (N-1,) bool         False across muscle boundaries
+    seg_first, seg_last : (N-1,) int  first / last real segment of the segment's muscle
+    in_seg, out_seg : (N,) int     incoming / outgoing segment of each node, N-1 (a zero
+                                   row of the padded direction array) where there is none
+    step_node : (N-M,) int         nodes with a predecessor in their muscle
+    node_bone : (N,) int           dominant bone (largest weight) of each node
+    node_ref_local : (N, 3, 2)     rest X and Y of each node in its dominant bone's
+                                   coordinates (180-degree-fold fallback)
+    seg_ref_local : (N-1, 3)       rest direction of each segment in its first node's
+                                   dominant bone coordinates (collapsed-muscle fallback)
+    end_node : (2M,) int           first nodes, then last nodes
+    end_bone : (2M,) int           their dominant bones
+    end_local : (2M, 3, 3)         end frames (columns X, Y, Z) in bone coordinates
+    end_axis : (2M,) int           the bone axis chosen at rest: +-1, +-2, +-3 for +-X, +-Y, +-Z
+    scan : list of (dst, src)      segmented prefix-product steps (shift 1, 2, 4, ...)
+    rest_frames : (N, 3, 3)        frames of the rest line at the rest posture
+    rest_twist : (M,) float        twist (rad) of each muscle at rest
+    method : str                   ``reflection`` or ``rotation``
+    """
+
+    adr: np.ndarray
+    num: np.ndarray
+    node_muscle: np.ndarray
+    local: np.ndarray
+    first: np.ndarray
+    last: np.ndarray
+    node_first: np.ndarray
+    node_last: np.ndarray
+    seg_real: np.ndarray
+    seg_first: np.ndarray
+    seg_last: np.ndarray
+    in_seg: np.ndarray
+    out_seg: np.ndarray
+    step_node: np.ndarray
+    node_bone: np.ndarray
+    node_ref_local: np.ndarray
+    seg_ref_local: np.ndarray
+    end_node: np.ndarray
+    end_bone: np.ndarray
+    end_local: np.ndarray
+    end_axis: np.ndarray
+    scan: list
+    rest_frames: np.ndarray
+    rest_twist: np.ndarray
+    method: str = "reflection"
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.node_muscle)
+
+
+def _dominant_bone(n_nodes, pair_node, pair_bone, pair_weight):
+    """(N,) bone of largest weight of each node (the first such pair on ties)."""
+    order = np.lexsort((np.arange(len(pair_node)), -np.asarray(pair_weight), pair_node))
+    pn = np.asarray(pair_node)[order]
+    first = np.ones(len(pn), dtype=bool)
+    first[1:] = pn[1:] != pn[:-1]
+    out = np.zeros(n_nodes, dtype=np.intp)
+    out[pn[first]] = np.asarray(pair_bone)[order][first]
+    return out
+
+
+def compile_frames(line_model, rest_nodes, bone_rest, method: str = "reflection") -> FrameModel:
+    """Compile the frames of a scene's action lines.
+
+    line_model : :class:`~.action_line.LineModel` (uses ``adr``, ``num``,
+        ``pair_node``, ``pair_bone``, ``pair_weight``).
+    rest_nodes : (N, 3) m, the relaxed rest line (``Scene.rest_nodes``).
+    bone_rest : (B, 4, 4) bone transforms at the rest posture.
+    method : ``reflection`` (double reflection, default) or ``rotation``.
+    """
+    if method not in METHODS:
+        raise ValueError(f"unknown method '{method}' (expected one of {METHODS})")
+    x = np.asarray(rest_nodes, dtype=np.float64)
+    bone_rest = np.asarray(bone_rest, dtype=np.float64)
+    adr = np.asarray(line_model.adr, dtype=np.intp)
+    num = np.asarray(line_model.num, dtype=np.intp)
+    n = len(x)
+    if np.any(num < 2):
+        raise ValueError("every action line needs at least two nodes")
+    m_count = len(adr)
+    node_muscle = np.repeat(np.arange(m_count), num)
+    local = np.arange(n) - adr[node_muscle]
+    first, last = adr, adr + num - 1
+    seg_real = np.ones(n - 1, dtype=bool)
+    seg_real[last[:-1]] = False
+    seg_muscle = node_muscle[:-1]
+    idx = np.arange(n)
+    in_seg = np.where(local > 0, idx - 1, n - 1)
+    out_seg = np.where(idx < last[node_muscle], idx, n - 1)
+    node_bone = _dominant_bone(n, line_model.pair_node, line_model.pair_bone,
+                               line_model.pair_weight)
+    R = bone_rest[:, :3, :3]
+    scan = []                               # for shift s: every node at least s into its muscle
+    shift = 1
+    while shift < num.max():
+        dst = np.flatnonzero(local >= shift)
+        scan.append((dst, dst - shift))
+        shift *= 2
+    end_node = np.concatenate([first, last])
+    end_bone = node_bone[end_node]
+    u_rest, _ = _unit(np.diff(x, axis=0), SEG_EPS)
+    fm = FrameModel(adr=adr, num=num, node_muscle=node_muscle, local=local, first=first,
+                    last=last, node_first=first[node_muscle], node_last=last[node_muscle],
+                    seg_real=seg_real, seg_first=first[seg_muscle], seg_last=last[seg_muscle] - 1,
+                    in_seg=in_seg, out_seg=out_seg, step_node=np.flatnonzero(local > 0),
+                    node_bone=node_bone,
+                    node_ref_local=np.broadcast_to(np.eye(3)[:, :2], (n, 3, 2)).copy(),
+                    seg_ref_local=np.einsum("sji,sj->si", R[node_bone[:-1]], u_rest),
+                    end_node=end_node, end_bone=end_bone,
+                    end_local=np.zeros((2 * m_count, 3, 3)), end_axis=np.zeros(2 * m_count, int),
+                    scan=scan, rest_frames=np.zeros((n, 3, 3)), rest_twist=np.zeros(m_count),
+                    method=method)
+    # at rest the fold fallback (node_ref_local above) is the dominant bone's X and Y
+    u, seg_len = _segment_directions(fm, x, R)
+    z = _node_z(fm, u, R)
+
+    # end frames: the bone frame rotated minimally onto the node's Z
+    Rb = R[end_bone]                                   # (2M, 3, 3), columns = bone axes
+    ze = z[end_node]
+    cos = np.einsum("eik,ei->ek", Rb, ze)              # cos of each axis with Z
+    k = np.argmax(np.abs(cos), axis=1)
+    sign = np.sign(np.take_along_axis(cos, k[:, None], axis=1)[:, 0])
+    sign[sign == 0] = 1.0
+    axis = sign[:, None] * np.take_along_axis(Rb, k[:, None, None], axis=2)[:, :, 0]
+    Rr = min_rotation(axis, ze) @ Rb                  # rotated bone frame
+    xe = np.take_along_axis(Rr, ((k + 1) % 3)[:, None, None], axis=2)[:, :, 0]
+    xe = xe - _dot(xe, ze)[:, None] * ze
+    xe, _ = _unit(xe)
+    frames_end = np.stack([xe, _cross(ze, xe), ze], axis=-1)
+    fm.end_local = np.einsum("eji,ejk->eik", Rb, frames_end)
+    fm.end_axis = (sign * (k + 1)).astype(int)
+
+    rest, twist = _frames(fm, x, R, None, u, seg_len, z)
+    fm.rest_frames = rest
+    fm.rest_twist = twist
+    # fold fallback at run time: the node's rest X and Y, carried by its bone
+    fm.node_ref_local = np.einsum("nji,njk->nik", R[node_bone], rest[:, :, :2])
+    return fm
+
+
+# ----------------------------------------------------------------------------
+# Per posture
+# ----------------------------------------------------------------------------
+def _segment_directions(fm, x, R):
+    """Unit directions of the segments, padded with a zero row: (N, 3); and the real
+    segments' lengths (N-1,) (0 across muscle boundaries). Zero-length segments take
+    a neighbour's direction (see the module docstring)."""
+    n = len(x)
+    u = np.zeros((n, 3))
+    d = x[1:] - x[:-1]
+    L = np.sqrt(_dot(d, d))
+    valid = L > SEG_EPS
+    np.divide(d, L[:, None], out=u[:-1], where=valid[:, None])
+    L *= fm.seg_real
+    bad = fm.seg_real & ~valid
+    if bad.any():
+        idx = np.arange(n - 1)
+        valid &= fm.seg_real
+        prev = np.maximum.accumulate(np.where(valid, idx, -1))
+        nxt = np.minimum.accumulate(np.where(valid, idx, n - 1)[::-1])[::-1]
+        use_prev = bad & (prev >= fm.seg_first)
+        use_next = bad & ~use_prev & (nxt <= fm.seg_last)
+        u[:-1][use_prev] = u[prev[use_prev]]
+        u[:-1][use_next] = u[nxt[use_next]]
+        rest = bad & ~use_prev & ~use_next
+        if rest.any():
+            b = fm.node_bone[:-1][rest]
+            u[:-1][rest] = np.einsum("sij,sj->si", R[b], fm.seg_ref_local[rest])
+    return u, L
+
+
+def _node_z(fm, u, R):
+    """Z axes (N, 3): bisecting-plane normals, end tangents, fold fallback."""
+    z, norm = _unit(u[fm.in_seg] + u[fm.out_seg], FOLD_EPS)
+    fold = norm <= FOLD_EPS
+    if fold.any():
+        i = np.flatnonzero(fold)
+        uin = u[i - 1]                       # a fold is an inner node: it has an incoming one
+        ref = np.einsum("nij,njk->nik", R[fm.node_bone[i]], fm.node_ref_local[i])
+        rx = ref[:, :, 0] - _dot(ref[:, :, 0], uin)[:, None] * uin
+        ry = ref[:, :, 1] - _dot(ref[:, :, 1], uin)[:, None] * uin
+        rx, nx = _unit(rx)
+        ry, _ = _unit(ry)
+        z[i] = np.where((nx > 1e-3)[:, None], rx, ry)
+    return z
+
+
+def _end_x(fm, z, R, state=None):
+    """X of the end nodes (2M, 3): the stored frame carried by the bone, turned onto Z.
+
+    With a ``state`` that holds the last end frames, an end whose Z has turned more
+    than END_FREE from its carried rest Z is blended toward the last posture's X
+    carried by the bone and turned onto Z (entirely beyond END_TRACK), where the
+    minimal rotation from the rest Z becomes ill-conditioned (singular at 180 deg).
+    """
+    Rb = R[fm.end_bone]
+    fc = Rb @ fm.end_local
+    ze = z[fm.end_node]
+    zc = fc[:, :, 2]
+    xs = rotate_min(fc[:, :, 0], zc, ze)
+    if state is None or state.end_local is None:
+        return xs
+    lo, hi = math.cos(math.radians(END_TRACK)), math.cos(math.radians(END_FREE))
+    t = np.clip((_dot(zc, ze) - lo) / (hi - lo), 0.0, 1.0)
+    beta = t * t * (3.0 - 2.0 * t)                 # 1: stateless, 0: tracked
+    if np.all(beta == 1.0):
+        return xs
+    prev = Rb @ state.end_local                    # last X and Z carried by the bone
+    xi = rotate_min(prev[:, :, 0], prev[:, :, 1], ze)
+    delta = np.arctan2(_dot(_cross(xi, xs), ze), _dot(xi, xs))
+    ang = beta * delta
+    return np.cos(ang)[:, None] * xi + np.sin(ang)[:, None] * _cross(ze, xi)
+
+
+def _frames(fm, x, R, twist_ref, u=None, seg_len=None, z=None, state=None):
+    if u is None:
+        u, seg_len = _segment_directions(fm, x, R)
+        z = _node_z(fm, u, R)
+    n, m_count = fm.n_nodes, len(fm.adr)
+    xe = _end_x(fm, z, R, state)
+    # one step per node (from the previous node of its muscle); identity at starts
+    steps = np.zeros((n, 3, 3))
+    steps[fm.first] = np.eye(3)
+    j = fm.step_node
+    if fm.method == "reflection":
+        steps[j] = _reflection_step(u[j - 1], z[j - 1], z[j])
+    else:
+        steps[j] = min_rotation(z[j - 1], z[j])
+    for dst, src in fm.scan:                      # segmented prefix product
+        steps[dst] = steps[dst] @ steps[src]
+    xf = np.einsum("nij,nj->ni", steps, xe[fm.node_muscle])
+    # twist: from the transported X to the last end's X, about the last node's Z
+    xl, zl, xt = xf[fm.last], z[fm.last], xe[m_count:]
+    twist = np.arctan2(_dot(_cross(xl, xt), zl), _dot(xl, xt))
+    ref = fm.rest_twist if twist_ref is None else np.asarray(twist_ref, dtype=np.float64)
+    twist = ref + wrap_angle(twist - ref)
+    # arc-length ratio from the first node
+    cum = np.zeros(n)
+    np.cumsum(seg_len, out=cum[1:])
+    s = cum - cum[fm.node_first]
+    total = s[fm.node_last]
+    ok = total > SEG_EPS
+    ratio = np.where(ok, s / np.where(ok, total, 1.0), fm.local / (fm.num[fm.node_muscle] - 1))
+    ang = ratio * twist[fm.node_muscle]
+    xo = np.cos(ang)[:, None] * xf + np.sin(ang)[:, None] * _cross(z, xf)
+    xo -= _dot(xo, z)[:, None] * z
+    xo, _ = _unit(xo)
+    return np.stack([xo, _cross(z, xo), z], axis=-1), twist
+
+
+@dataclass
+class FrameState:
+    """What :func:`node_frames` may carry from one posture to the next.
+
+    twist : (M,) rad or None        each muscle's last twist (the unwrapping reference)
+    end_local : (2M, 3, 2) or None  last X and Z of the end nodes, in their bones'
+                                    coordinates
+    A fresh ``FrameState()`` (or none at all) gives the stateless frames.
+    """
+
+    twist: np.ndarray | None = None
+    end_local: np.ndarray | None = None
+
+
+def node_frames(frame_model: FrameModel, x, bone_T, twist_ref=None, return_twist=False,
+                state: FrameState | None = None):
+    """Frames of every node of the scene at one posture.
+
+    x : (N, 3) m, node positions; bone_T : (B, 4, 4) bone transforms.
+    twist_ref : optional (M,) rad; each muscle's twist is taken within pi of it
+        (default: ``state.twist`` if a state has one, else the rest twist).
+    state : optional :class:`FrameState`, read and updated in place. Without it
+        the frames depend on this posture only (the paper's rule); with it, a
+        twist is followed through +-180 degrees from rest, and an end frame
+        whose segment turns more than END_FREE from its rest direction in its
+        bone is tracked from the last posture instead of being rotated from
+        rest (see :func:`_end_x`), so neither flips. Drift-free: back within
+        END_FREE, the end frames are the stateless ones again.
+    Returns (N, 3, 3) frames (columns X, Y, Z), and the (M,) twists (rad) if
+    ``return_twist``.
+    """
+    fm = frame_model
+    x = np.asarray(x, dtype=np.float64)
+    R = np.asarray(bone_T, dtype=np.float64)[:, :3, :3]
+    if twist_ref is None and state is not None:
+        twist_ref = state.twist
+    frames, twist = _frames(fm, x, R, twist_ref, state=state)
+    if state is not None:
+        state.twist = twist
+        ends = frames[fm.end_node][:, :, [0, 2]]
+        state.end_local = np.einsum("eji,ejk->eik", R[fm.end_bone], ends)
+    return (frames, twist) if return_twist else frames

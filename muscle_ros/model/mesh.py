@@ -1,0 +1,707 @@
+"""Muscle surface meshes driven by the action-line frames (paper section 3.3).
+
+All muscles of a scene are one mesh array: ``V`` vertices and ``T`` triangles
+concatenated, muscle ``m`` owning vertices ``vert_adr[m] : vert_adr[m] +
+vert_num[m]`` and triangles ``tri_adr[m] : ...`` (global vertex indices).
+
+Rest meshes are generated from the relaxed rest action line (profiles
+``fusiform`` and ``cylinder``: ``rings`` cross-sections of ``sides`` vertices
+spread along the arc length, end caps closed; the mesh is closed, every edge
+shared by two triangles, oriented outward) or loaded from a file
+(:mod:`muscle_ros.io.mesh_files`).
+
+Binding (once, at rest, :func:`bind_vertices`): each vertex is bound to the two
+nearest delimiting planes -- the planes through consecutive nodes ``a``,
+``b = a + 1`` with normals ``Z_a``, ``Z_b`` -- between which it lies (signed
+distances ``d_a >= 0 >= d_b``); where the planes of a bent line intersect and
+several pairs qualify, the pair whose segment is nearest the vertex wins.
+Vertices before the first plane follow the first frame (weight 0), beyond the
+last plane the last frame (weight 1). The weight is ``w = d_a / (d_a - d_b)``;
+the vertex keeps its coordinates ``p_a``, ``p_b`` in both node frames.
+
+Deformation (every posture, :func:`deform_meshes`)::
+
+    v = (1 - w) (x_a + F_a S p_a) + w (x_b + F_b S p_b),   S = diag(k, k, 1)
+
+with ``k`` the vertex's radial factor. Because ``v`` is linear in the node
+positions and frame axes, one fixed sparse matrix (``MeshModel.blend``,
+(2V, 4N), 8 non-zeros per vertex) applied to the stacked ``[x; X; Y; Z]`` of
+all nodes gives every vertex's axial part ``A_v`` (from x and Z) and radial
+part ``R_v`` (from X and Y), and ``v = A_v + k R_v``: a handful of numpy calls
+per posture for the whole scene, the same sparse product linear blend skinning
+costs in its fastest numpy form (measured: 1.2x its time at 20,500 vertices,
+:mod:`muscle_ros.mesh_bench`).
+
+Isotonic contraction: the per-segment elongation ``e`` (current length /
+relaxed rest length) is interpolated along the line by a cubic spline, giving
+each vertex its own elongation at its rest arc length ``s_v = S_a + w L_a``.
+Two splines (``compile_meshes(..., spline=)``):
+
+- ``area`` (default): the spline carries ``g = 1 / e`` -- the cross-section
+  area factor of the volume rule -- as the derivative of the cubic spline
+  (scipy ``CubicSpline``, not-a-knot) through its running integral at the
+  nodes, ``G(S_j) = sum_{i<j} L_i g_i``. Its mean over every segment is then
+  exactly ``g_i`` (``G(S_{i+1}) - G(S_i) = L_i g_i``), so a straight cylinder
+  keeps its volume to round-off however unevenly its segments shorten, while
+  the profile is still smooth (C1) across nodes.
+- ``midpoint``: the cubic spline (not-a-knot) through ``e`` at the segment
+  midpoints, held constant beyond the first and last midpoints (the paper's
+  reading). It interpolates but does not preserve segment means: between a
+  stiff tendon (e = 1) and a shortened belly it overshoots, and the volume rule
+  then gains or loses a few per cent (figures in :mod:`muscle_ros.mesh_bench`).
+
+A spline is linear in its data, so the map from the ``N - 1`` segment values to
+the vertex values is one fixed sparse matrix (or two) compiled once. It is
+evaluated at the distinct vertex parameters only (muscle, tendon flag, rest arc
+length quantised to 1e-12 m: one per ring of a generated mesh) and gathered to
+the vertices. Radial factor ``k`` per rule:
+
+- ``volume`` (default): ``k = 1 / sqrt(e)``. Cross-section area times length
+  stays constant, so a shortening belly bulges and keeps its volume -- what a
+  muscle does (it is nearly incompressible).
+- ``paper``: ``k = sqrt(e)``, as the scanned paper reads. A shortening muscle
+  then *thins*: its volume goes as ``e^2`` (-51 % at 30 % shortening), far from
+  the 6 % the paper reports; the formula is most likely a scanning error for
+  ``1 / sqrt(e)``. Offered to reproduce the text.
+- ``exact``: ``volume`` times one extra radial factor ``lam`` per muscle,
+  solved so that the closed mesh keeps its rest volume. The mesh volume (sum of
+  signed tetrahedra) is exactly a cubic polynomial in ``lam`` (every vertex is
+  affine in it), so its four coefficients are computed in one pass over the
+  triangles and ``lam`` found by Newton's method on the cubic from ``lam = 1``
+  -- exact to round-off, where a secant on re-deformed meshes would take 2-3
+  volume passes and stop at their tolerance. Cost: about 4 volume passes
+  (measured 5-7x linear blend skinning at 20,500 vertices). Meshes that are not
+  closed keep ``lam = 1``.
+
+Tendon portions (vertices bound to a tendon segment) are not scaled (k = 1,
+lam = 1). Elongations are clamped to [E_MIN, E_MAX] before use; non-finite
+ones count as 1.
+
+Units: metres, m^3. Colours: (V, 4) float32 RGBA in [0, 1].
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.interpolate import CubicSpline
+
+RULES = ("volume", "paper", "exact")
+SPLINES = ("area", "midpoint")
+PROFILES = ("fusiform", "cylinder")
+E_MIN, E_MAX = 0.05, 20.0        # elongation clamp
+LAM_MIN, LAM_MAX = 0.2, 5.0      # exact-volume factor clamp
+NEWTON_STEPS = 12
+VOLUME_CHUNK = 8192                 # triangles per pass of the volume kernels
+
+
+# ----------------------------------------------------------------------------
+# Mesh utilities
+# ----------------------------------------------------------------------------
+def _cross(a, b):
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def _dot(a, b):
+    return np.einsum("...i,...i->...", a, b)
+
+
+def is_closed(triangles) -> bool:
+    """True if every edge is shared by exactly two triangles, traversed once in each
+    direction (closed, manifold at edges, consistently oriented).
+
+    triangles : (T, 3) int.
+    """
+    t = np.asarray(triangles, dtype=np.int64)
+    if len(t) == 0:
+        return False
+    e = t[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    if np.any(e[:, 0] == e[:, 1]):
+        return False
+    base = int(t.max()) + 1
+    fwd = np.sort(e[:, 0] * base + e[:, 1])
+    rev = np.sort(e[:, 1] * base + e[:, 0])
+    return bool(np.all(fwd[1:] != fwd[:-1]) and np.array_equal(fwd, rev))
+
+
+def signed_volume(vertices, triangles, tri_group=None, n_groups=1, origin=None):
+    """Signed volume (m^3) of closed triangle meshes: the sum of the signed tetrahedra
+    ``(v0 - o) . ((v1 - o) x (v2 - o)) / 6``; positive for outward orientation.
+
+    vertices : (V, 3); triangles : (T, 3) int; tri_group : optional (T,) int group
+    of each triangle; origin : optional (n_groups, 3) reference points (any point
+    gives the same volume for a closed mesh; one near the mesh limits round-off).
+    Returns (n_groups,) float.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    t = np.asarray(triangles)
+    g = np.zeros(len(t), dtype=np.intp) if tri_group is None else tri_group
+    o = np.zeros((n_groups, 3)) if origin is None else np.asarray(origin, dtype=np.float64)
+    og = o[g]
+    a, b, c = v[t[:, 0]] - og, v[t[:, 1]] - og, v[t[:, 2]] - og
+    vol = _dot(a, _cross(b, c))
+    return np.bincount(g, weights=vol, minlength=n_groups) / 6.0
+
+
+# ----------------------------------------------------------------------------
+# Rest meshes generated from the rest line
+# ----------------------------------------------------------------------------
+def radius_profile(s, node_s, seg_tendon, profile="fusiform", belly_radius=0.01,
+                   tendon_radius=0.003):
+    """Radius (m) at rest arc lengths ``s`` (m) along a line.
+
+    node_s : (n,) arc length of each node (0 at the first); seg_tendon : (n-1,) bool.
+    ``cylinder``: ``belly_radius`` on belly segments, ``tendon_radius`` on tendon
+    segments. ``fusiform``: ``tendon_radius`` on the tendons, and over the belly
+    span (first belly segment's start to last belly segment's end) a raised-sine
+    bulge ``rt + (rb - rt) sin^2(pi u)``, u in [0, 1] across the span: C1, it
+    meets the tendon radius with zero slope. A line without belly segments is a
+    tendon cylinder.
+    """
+    s = np.asarray(s, dtype=np.float64)
+    node_s = np.asarray(node_s, dtype=np.float64)
+    tendon = np.asarray(seg_tendon, dtype=bool)
+    seg = np.clip(np.searchsorted(node_s, s, side="right") - 1, 0, len(tendon) - 1)
+    if profile == "cylinder":
+        return np.where(tendon[seg], tendon_radius, belly_radius)
+    if profile != "fusiform":
+        raise ValueError(f"unknown profile '{profile}' (expected one of {PROFILES})")
+    belly = np.flatnonzero(~tendon)
+    if len(belly) == 0:
+        return np.full_like(s, tendon_radius)
+    sa, sb = node_s[belly[0]], node_s[belly[-1] + 1]
+    u = np.clip((s - sa) / (sb - sa), 0.0, 1.0)
+    return tendon_radius + (belly_radius - tendon_radius) * np.sin(np.pi * u) ** 2
+
+
+def tube_mesh(nodes, frames, seg_tendon, profile="fusiform", belly_radius=0.01,
+              tendon_radius=0.003, rings=24, sides=16):
+    """A closed, outward-oriented tube around one rest line.
+
+    nodes : (n, 3) m; frames : (n, 3, 3) node frames (columns X, Y, Z);
+    seg_tendon : (n-1,) bool. ``rings`` cross-sections at equal arc-length steps
+    from the first node to the last, each of ``sides`` vertices; a ring's centre
+    is on the polyline and its axes interpolate the two node frames around it
+    (so the end rings lie in the end planes). Two cap centres (the end nodes)
+    close the tube with triangle fans.
+    Returns vertices (rings * sides + 2, 3) float64 and triangles
+    (2 sides (rings - 1) + 2 sides, 3) int64. Vertex ``r * sides + i`` is ring ``r``,
+    angle ``2 pi i / sides`` from X toward Y; the caps are the last two vertices.
+    """
+    x = np.asarray(nodes, dtype=np.float64)
+    f = np.asarray(frames, dtype=np.float64)
+    if rings < 2 or sides < 3:
+        raise ValueError(f"need rings >= 2 and sides >= 3, found {rings}, {sides}")
+    seg_len = np.linalg.norm(np.diff(x, axis=0), axis=1)
+    node_s = np.concatenate([[0.0], np.cumsum(seg_len)])
+    s = np.linspace(0.0, node_s[-1], rings)
+    j = np.clip(np.searchsorted(node_s, s, side="right") - 1, 0, len(seg_len) - 1)
+    t = np.clip((s - node_s[j]) / np.maximum(seg_len[j], 1e-300), 0.0, 1.0)[:, None]
+    centre = x[j] + t * (x[j + 1] - x[j])
+    z = (1 - t) * f[j, :, 2] + t * f[j + 1, :, 2]
+    z /= np.linalg.norm(z, axis=1, keepdims=True)
+    xa = (1 - t) * f[j, :, 0] + t * f[j + 1, :, 0]
+    xa -= _dot(xa, z)[:, None] * z
+    xa /= np.linalg.norm(xa, axis=1, keepdims=True)
+    ya = _cross(z, xa)
+    r = radius_profile(s, node_s, seg_tendon, profile, belly_radius, tendon_radius)
+    a = 2.0 * np.pi * np.arange(sides) / sides
+    ring = (np.cos(a)[None, :, None] * xa[:, None, :] + np.sin(a)[None, :, None] * ya[:, None, :])
+    verts = np.concatenate([(centre[:, None, :] + r[:, None, None] * ring).reshape(-1, 3),
+                            x[[0, -1]]])
+    rr, ii = np.meshgrid(np.arange(rings - 1), np.arange(sides), indexing="ij")
+    v00 = rr * sides + ii
+    v01 = rr * sides + (ii + 1) % sides
+    v10, v11 = v00 + sides, v01 + sides
+    side_tris = np.concatenate([np.stack([v00, v01, v11], -1).reshape(-1, 3),
+                                np.stack([v00, v11, v10], -1).reshape(-1, 3)])
+    c0, c1 = rings * sides, rings * sides + 1
+    i = np.arange(sides)
+    cap0 = np.stack([np.full(sides, c0), (i + 1) % sides, i], -1)
+    last = (rings - 1) * sides
+    cap1 = np.stack([np.full(sides, c1), last + i, last + (i + 1) % sides], -1)
+    return verts, np.concatenate([side_tris, cap0, cap1]).astype(np.int64)
+
+
+# ----------------------------------------------------------------------------
+# Binding
+# ----------------------------------------------------------------------------
+def bind_vertices(vertices, nodes, frames):
+    """Bind one muscle's rest vertices to its rest line (see the module docstring).
+
+    vertices : (V, 3) m; nodes : (n, 3) m; frames : (n, 3, 3), n >= 2.
+    Returns ``seg`` (V,) int (node pair ``seg, seg + 1``), ``w`` (V,) weight of
+    the second node in [0, 1], ``local`` (V, 2, 3) m coordinates in both frames.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    x = np.asarray(nodes, dtype=np.float64)
+    f = np.asarray(frames, dtype=np.float64)
+    n = len(x)
+    z = f[:, :, 2]
+    d = v @ z.T - _dot(x, z)[None, :]                  # (V, n) signed plane distances
+    between = (d[:, :-1] >= 0) & (d[:, 1:] <= 0)       # (V, n-1)
+    seg_vec = x[1:] - x[:-1]
+    c = np.maximum(_dot(seg_vec, seg_vec), 1e-300)
+    rel = v[:, None, :] - x[None, :-1, :]               # (V, n-1, 3)
+    tt = np.clip(np.einsum("vsk,sk->vs", rel, seg_vec) / c, 0.0, 1.0)
+    gap = rel - tt[:, :, None] * seg_vec[None]
+    dist = np.sqrt(np.einsum("vsk,vsk->vs", gap, gap))
+    inf = np.inf
+    cost = np.concatenate([np.where(between, dist, inf),
+                           np.where(d[:, 0] < 0, dist[:, 0], inf)[:, None],
+                           np.where(d[:, -1] > 0, dist[:, -1], inf)[:, None]], axis=1)
+    pick = np.argmin(cost, axis=1)
+    seg = np.where(pick == n - 1, 0, np.where(pick == n, n - 2, pick))
+    da, db = d[np.arange(len(v)), seg], d[np.arange(len(v)), seg + 1]
+    den = da - db
+    w = np.where(den > 0, da / np.where(den > 0, den, 1.0), 0.5)
+    w = np.where(pick == n - 1, 0.0, np.where(pick == n, 1.0, np.clip(w, 0.0, 1.0)))
+    la = np.einsum("vji,vj->vi", f[seg], v - x[seg])
+    lb = np.einsum("vji,vj->vi", f[seg + 1], v - x[seg + 1])
+    return seg, w, np.stack([la, lb], axis=1)
+
+
+# ----------------------------------------------------------------------------
+# The compiled model
+# ----------------------------------------------------------------------------
+@dataclass
+class MeshModel:
+    """All muscle meshes of a scene, bound to the rest line (immutable after compile).
+
+    M muscles, N nodes, V vertices, T triangles, U distinct vertex parameters
+    (muscle, tendon flag, rest arc length: one per ring of a generated mesh).
+
+    muscle_names : (M,) list
+    n_nodes : int
+    vert_adr, vert_num, tri_adr, tri_num : (M,) int
+    rest_vertices : (V, 3) m
+    triangles : (T, 3) int         global vertex indices
+    tri_t : (3, T) int             the same, corner-major (volume kernels)
+    vert_muscle : (V,) int; tri_muscle : (T,) int
+    bind_node : (V, 2) int         node pair (a, a + 1)
+    bind_weight : (V,) float       weight of the second node
+    bind_local : (V, 2, 3) m       coordinates in both rest frames
+    vert_s : (V,) m                rest arc length of the vertex's place on its line
+    vert_tendon : (V,) bool        bound to a tendon segment (never scaled)
+    vert_param : (V,) int          the vertex's parameter
+    param_s : (U,) m; param_tendon : (U,) bool; param_muscle : (U,) int
+    blend : (2V, 4N) sparse        rows v and V + v: axial and radial part of vertex v
+                                   from the stacked [x; X; Y; Z] (4N, 3) of all nodes;
+                                   v = axial + k radial
+    spline : list of sparse        parameter values = spline[-1] @ ... @ spline[0] @ data,
+                                   data the (N-1,) segment values (see vertex_elongation)
+    spline_kind : str              ``area`` or ``midpoint``
+    closed : (M,) bool             watertight and consistently oriented
+    rest_volume : (M,) m^3         signed volume at rest (meaningful where closed)
+    """
+
+    muscle_names: list
+    n_nodes: int
+    vert_adr: np.ndarray
+    vert_num: np.ndarray
+    tri_adr: np.ndarray
+    tri_num: np.ndarray
+    rest_vertices: np.ndarray
+    triangles: np.ndarray
+    tri_t: np.ndarray
+    vert_muscle: np.ndarray
+    tri_muscle: np.ndarray
+    bind_node: np.ndarray
+    bind_weight: np.ndarray
+    bind_local: np.ndarray
+    vert_s: np.ndarray
+    vert_tendon: np.ndarray
+    vert_param: np.ndarray
+    param_s: np.ndarray
+    param_tendon: np.ndarray
+    param_muscle: np.ndarray
+    blend: sp.csr_matrix
+    spline: list
+    spline_kind: str
+    closed: np.ndarray
+    rest_volume: np.ndarray
+
+    @property
+    def n_vertices(self) -> int:
+        return len(self.rest_vertices)
+
+    def vertex_slice(self, m: int) -> slice:
+        return slice(int(self.vert_adr[m]), int(self.vert_adr[m] + self.vert_num[m]))
+
+    def muscle_triangles(self, m: int) -> np.ndarray:
+        """(T_m, 3) triangles of muscle ``m`` indexing its own vertices."""
+        a = int(self.tri_adr[m])
+        return self.triangles[a:a + int(self.tri_num[m])] - self.vert_adr[m]
+
+
+def _mesh_of(spec, nodes, frames, tendon):
+    """(vertices, triangles) of one muscle from a MeshSpec-like, an array pair or None."""
+    if spec is None:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    if isinstance(spec, (tuple, list)):
+        v, t = spec
+        return np.asarray(v, dtype=np.float64), np.asarray(t, dtype=np.int64)
+    if getattr(spec, "file", None):
+        from ..io.mesh_files import load_mesh
+        return load_mesh(spec.file)
+    return tube_mesh(nodes, frames, tendon, spec.profile or "fusiform", spec.belly_radius,
+                     spec.tendon_radius, spec.rings, spec.sides)
+
+
+def _spline_rows(node_s, s, kind):
+    """One muscle's spline map: coefficient matrix (4 I, n_s) taking the segment data
+    to the piecewise-cubic coefficients (row 4 i + p: power 3 - p on interval i),
+    and for each vertex parameter ``s`` its interval (V,) and basis (V, 4).
+
+    ``midpoint``: the cubic spline (not-a-knot) through the data at the segment
+    midpoints, constant beyond the first and last midpoints. ``area``: the
+    derivative of the cubic spline (not-a-knot) through the running integral of
+    the data at the nodes, so that the spline's mean over each segment equals the
+    segment's value (see :func:`compile_meshes`).
+    """
+    seg_len = np.diff(node_s)
+    n_s = len(seg_len)
+    if kind == "midpoint":
+        knots = 0.5 * (node_s[:-1] + node_s[1:])
+        if n_s == 1:
+            coef = np.zeros((4, 1, 1))
+            coef[3, 0, 0] = 1.0
+        else:
+            coef = CubicSpline(knots, np.eye(n_s), axis=0, bc_type="not-a-knot").c
+    elif kind == "area":
+        knots = node_s[:-1]
+        cum = np.zeros((n_s + 1, n_s))
+        cum[1:] = np.tril(np.ones((n_s, n_s))) * seg_len[None, :]
+        d = CubicSpline(node_s, cum, axis=0, bc_type="not-a-knot").derivative().c  # (3, n_s, n_s)
+        coef = np.concatenate([np.zeros((1,) + d.shape[1:]), d])
+    else:
+        raise ValueError(f"unknown spline '{kind}' (expected one of {SPLINES})")
+    n_int = coef.shape[1]
+    lo, hi = (knots[0], knots[-1]) if kind == "midpoint" else (node_s[0], node_s[-1])
+    sc = np.clip(s, lo, hi)
+    i = np.clip(np.searchsorted(knots, sc, side="right") - 1, 0, n_int - 1)
+    t = sc - knots[i]
+    basis = np.stack([t ** 3, t ** 2, t, np.ones_like(t)], axis=1)
+    cmat = coef.transpose(1, 0, 2).reshape(4 * n_int, n_s)    # row 4 i + p
+    return cmat, i, basis
+
+
+def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
+                   spline: str = "area") -> MeshModel:
+    """Build and bind the meshes of every muscle of a scene.
+
+    line_model : :class:`~.action_line.LineModel` (uses ``muscle_names``, ``adr``,
+        ``num``, ``seg_tendon``).
+    rest_nodes : (N, 3) m, the relaxed rest line; rest_frames : (N, 3, 3) its
+        frames (``FrameModel.rest_frames``).
+    meshes : one entry per muscle: a :class:`~.scene_file.MeshSpec` (profile or
+        file), a ``(vertices (V, 3), triangles (T, 3))`` pair in the scene frame at
+        rest, or None (no mesh).
+    """
+    x = np.asarray(rest_nodes, dtype=np.float64)
+    fr = np.asarray(rest_frames, dtype=np.float64)
+    adr = np.asarray(line_model.adr, dtype=np.intp)
+    num = np.asarray(line_model.num, dtype=np.intp)
+    tendon_all = np.asarray(line_model.seg_tendon, dtype=bool)
+    n_nodes, m_count = len(x), len(adr)
+    if len(meshes) != m_count:
+        raise ValueError(f"expected {m_count} mesh entries, found {len(meshes)}")
+    verts, tris, vm, tm = [], [], [], []
+    b_node, b_w, b_loc, v_s, v_tend = [], [], [], [], []
+    c_blocks, e_rows, e_cols, e_vals = [], [], [], []
+    p_s, p_tend, p_mus, v_par = [], [], [], []
+    vert_adr, vert_num, tri_adr, tri_num, closed = [], [], [], [], []
+    v_off = t_off = g_off = u_off = 0
+    for m in range(m_count):
+        a, n = int(adr[m]), int(num[m])
+        xm, fm_ = x[a:a + n], fr[a:a + n]
+        tendon = tendon_all[a:a + n - 1]
+        v, t = _mesh_of(meshes[m], xm, fm_, tendon)
+        vert_adr.append(v_off)
+        vert_num.append(len(v))
+        tri_adr.append(t_off)
+        tri_num.append(len(t))
+        closed.append(is_closed(t) if len(t) else False)
+        seg_len = np.linalg.norm(np.diff(xm, axis=0), axis=1)
+        node_s = np.concatenate([[0.0], np.cumsum(seg_len)])
+        cmat, _, _ = _spline_rows(node_s, np.zeros(0), spline)
+        c_blocks.append((g_off, a, cmat))
+        if len(v):
+            seg, w, loc = bind_vertices(v, xm, fm_)
+            s = node_s[seg] + w * seg_len[seg]
+            # distinct (tendon, arc length) pairs: s quantised to 1e-12 m
+            key = np.stack([tendon[seg].astype(np.int64), np.round(s * 1e12).astype(np.int64)], 1)
+            ukey, inv = np.unique(key, axis=0, return_inverse=True)
+            us = ukey[:, 1] * 1e-12
+            _, ival, basis = _spline_rows(node_s, us, spline)
+            e_rows.append(np.repeat(np.arange(len(us)) + u_off, 4))
+            e_cols.append(((g_off + ival) * 4)[:, None].repeat(4, 1).ravel()
+                          + np.tile(np.arange(4), len(us)))
+            e_vals.append(basis.ravel())
+            p_s.append(us)
+            p_tend.append(ukey[:, 0].astype(bool))
+            p_mus.append(np.full(len(us), m))
+            v_par.append(inv.ravel() + u_off)
+            verts.append(v)
+            tris.append(t + v_off)
+            vm.append(np.full(len(v), m))
+            tm.append(np.full(len(t), m))
+            b_node.append(np.stack([seg + a, seg + a + 1], axis=1))
+            b_w.append(w)
+            b_loc.append(loc)
+            v_s.append(s)
+            v_tend.append(tendon[seg])
+            u_off += len(us)
+        g_off += cmat.shape[0] // 4
+        v_off += len(v)
+        t_off += len(t)
+
+    def cat(parts, shape, dtype=np.float64):
+        return np.concatenate(parts) if parts else np.zeros(shape, dtype=dtype)
+
+    V = v_off
+    rest_v = cat(verts, (0, 3))
+    triangles = cat(tris, (0, 3), np.int64)
+    bind_node = cat(b_node, (0, 2), np.intp)
+    w = cat(b_w, (0,))
+    loc = cat(b_loc, (0, 2, 3))
+    # v = (1-w)(x_a + X_a p_ax + Y_a p_ay + Z_a p_az) + w (same with b), from the
+    # stack [x; X; Y; Z]: row v the axial part (x, Z), row V + v the radial part (X, Y)
+    wa, wb = 1.0 - w, w
+    na, nb = bind_node[:, 0], bind_node[:, 1]
+    N = n_nodes
+    rows = np.repeat(np.arange(2 * V), 4)
+    cols = np.concatenate([np.stack([na, nb, 3 * N + na, 3 * N + nb], 1),
+                           np.stack([N + na, N + nb, 2 * N + na, 2 * N + nb], 1)]).ravel()
+    vals = np.concatenate([np.stack([wa, wb, wa * loc[:, 0, 2], wb * loc[:, 1, 2]], 1),
+                           np.stack([wa * loc[:, 0, 0], wb * loc[:, 1, 0],
+                                     wa * loc[:, 0, 1], wb * loc[:, 1, 1]], 1)]).ravel()
+    blend = sp.csr_matrix((vals, (rows, cols)), shape=(2 * V, 4 * N))
+    # spline: segment values -> interval coefficients -> parameter values
+    cr, cc, cv = [], [], []
+    for g0, a, cmat in c_blocks:
+        r_, c_ = np.nonzero(np.ones_like(cmat, dtype=bool))
+        cr.append(r_ + 4 * g0)
+        cc.append(c_ + a)
+        cv.append(cmat[r_, c_])
+    n_seg = max(N - 1, 0)
+    cmap = sp.csr_matrix((cat(cv, (0,)), (cat(cr, (0,), np.intp), cat(cc, (0,), np.intp))),
+                         shape=(4 * g_off, n_seg))
+    emap = sp.csr_matrix((cat(e_vals, (0,)), (cat(e_rows, (0,), np.intp),
+                                              cat(e_cols, (0,), np.intp))),
+                         shape=(u_off, 4 * g_off))
+    direct = (emap @ cmap).tocsr()
+    ops = [direct] if direct.nnz <= emap.nnz + cmap.nnz else [cmap, emap]
+    mm = MeshModel(muscle_names=list(line_model.muscle_names), n_nodes=N,
+                   vert_adr=np.array(vert_adr, dtype=np.intp),
+                   vert_num=np.array(vert_num, dtype=np.intp),
+                   tri_adr=np.array(tri_adr, dtype=np.intp),
+                   tri_num=np.array(tri_num, dtype=np.intp), rest_vertices=rest_v,
+                   triangles=triangles, tri_t=np.ascontiguousarray(triangles.T),
+                   vert_muscle=cat(vm, (0,), np.intp), tri_muscle=cat(tm, (0,), np.intp),
+                   bind_node=bind_node, bind_weight=w, bind_local=loc, vert_s=cat(v_s, (0,)),
+                   vert_tendon=cat(v_tend, (0,), bool), vert_param=cat(v_par, (0,), np.intp),
+                   param_s=cat(p_s, (0,)), param_tendon=cat(p_tend, (0,), bool),
+                   param_muscle=cat(p_mus, (0,), np.intp), blend=blend, spline=ops,
+                   spline_kind=spline, closed=np.array(closed, dtype=bool),
+                   rest_volume=np.zeros(m_count))
+    mm.rest_volume = volumes(mm, rest_v)
+    return mm
+
+
+# ----------------------------------------------------------------------------
+# Per posture
+# ----------------------------------------------------------------------------
+def param_elongation(mesh_model: MeshModel, elongation) -> np.ndarray:
+    """Elongation (U,) at each distinct vertex parameter (see :func:`vertex_elongation`)."""
+    e = np.asarray(elongation, dtype=np.float64)
+    e = np.clip(np.where(np.isfinite(e), e, 1.0), E_MIN, E_MAX)
+    area = mesh_model.spline_kind == "area"
+    if area:
+        e = 1.0 / e
+    for op in mesh_model.spline:
+        e = op @ e
+    if area:
+        return 1.0 / np.clip(e, 1.0 / E_MAX, 1.0 / E_MIN)
+    return np.clip(e, E_MIN, E_MAX)
+
+
+def vertex_elongation(mesh_model: MeshModel, elongation) -> np.ndarray:
+    """Each vertex's elongation (V,) from the segment elongations (N-1,).
+
+    Segment elongations are clamped to [E_MIN, E_MAX] (non-finite ones count as
+    1). ``spline_kind == "area"`` (default): the spline carries ``1 / e`` (the
+    cross-section area factor of the volume rule) with each segment's mean
+    preserved; ``"midpoint"``: the spline through ``e`` at the segment midpoints.
+    The result is clamped to [E_MIN, E_MAX] too.
+    """
+    return param_elongation(mesh_model, elongation)[mesh_model.vert_param]
+
+
+def radial_factor(vertex_e, tendon, rule="volume") -> np.ndarray:
+    """Radial factor k of each vertex (or parameter) before the exact-volume
+    correction: sqrt(e) (``paper``) or 1/sqrt(e) (``volume``, ``exact``); 1 where
+    ``tendon``."""
+    if rule == "paper":
+        k = np.sqrt(vertex_e)
+    elif rule in ("volume", "exact"):
+        k = 1.0 / np.sqrt(vertex_e)
+    else:
+        raise ValueError(f"unknown rule '{rule}' (expected one of {RULES})")
+    k[tendon] = 1.0
+    return k
+
+
+def _parts(mm, x, frames):
+    """Axial and radial parts of every vertex: (2V, 3), rows [:V] axial, [V:] radial."""
+    f = np.asarray(frames, dtype=np.float64)
+    stack = np.concatenate([np.asarray(x, dtype=np.float64), f.transpose(2, 0, 1).reshape(-1, 3)])
+    return mm.blend @ stack
+
+
+def _cross_t(a, b):
+    """Cross product of component-major (3, T) arrays."""
+    out = np.empty_like(a)
+    np.multiply(a[1], b[2], out=out[0])
+    out[0] -= a[2] * b[1]
+    np.multiply(a[2], b[0], out=out[1])
+    out[1] -= a[0] * b[2]
+    np.multiply(a[0], b[1], out=out[2])
+    out[2] -= a[1] * b[0]
+    return out
+
+
+def _dot_t(a, b):
+    """Dot product of component-major (3, T) arrays -> (T,)."""
+    out = a[0] * b[0]
+    out += a[1] * b[1]
+    out += a[2] * b[2]
+    return out
+
+
+def _relative(mm, v):
+    """Vertices relative to one point per muscle (its first vertex), component-major
+    (3, V): volumes of closed meshes do not depend on the point; a near one limits
+    round-off."""
+    o = v[np.minimum(mm.vert_adr, max(len(v) - 1, 0))]
+    return np.ascontiguousarray((v - np.repeat(o, mm.vert_num, axis=0)).T)
+
+
+def _chunks(mm):
+    """Triangle ranges of VOLUME_CHUNK triangles: the volume kernels work chunk by chunk
+    so that their temporaries stay in cache (measured: 1.5x faster than one pass)."""
+    T = len(mm.triangles)
+    return [(a, min(a + VOLUME_CHUNK, T)) for a in range(0, T, VOLUME_CHUNK)]
+
+
+def _volume_cubic(mm, c, r):
+    """Coefficients (4, M) of each muscle's volume as a cubic in lam, for v = c + lam r:
+    sum over triangles of (c_i + lam r_i) . ((c_j + lam r_j) x (c_k + lam r_k)) / 6."""
+    ct, rt = _relative(mm, c), np.ascontiguousarray(r.T)
+    m = len(mm.vert_adr)
+    acc = np.zeros((4, m))
+    for a, b in _chunks(mm):
+        idx = mm.tri_t[:, a:b]
+        g, h = ct.take(idx, axis=1), rt.take(idx, axis=1)     # (3 comps, 3 corners, n)
+        ci, cj, ck = g[:, 0], g[:, 1], g[:, 2]
+        ri, rj, rk = h[:, 0], h[:, 1], h[:, 2]
+        cc = _cross_t(cj, ck)
+        cr = _cross_t(cj, rk)
+        cr += _cross_t(rj, ck)
+        rr = _cross_t(rj, rk)
+        terms = (_dot_t(ci, cc), _dot_t(ri, cc) + _dot_t(ci, cr),
+                 _dot_t(ri, cr) + _dot_t(ci, rr), _dot_t(ri, rr))
+        tm = mm.tri_muscle[a:b]
+        for k, t in enumerate(terms):
+            acc[k] += np.bincount(tm, weights=t, minlength=m)
+    return acc / 6.0
+
+
+def _solve_lambda(coef, target, ok):
+    """Newton on a0 + a1 l + a2 l^2 + a3 l^3 = target from l = 1, per muscle."""
+    a0, a1, a2, a3 = coef
+    lam = np.ones_like(target)
+    for _ in range(NEWTON_STEPS):
+        f = a0 + lam * (a1 + lam * (a2 + lam * a3)) - target
+        df = a1 + lam * (2.0 * a2 + 3.0 * lam * a3)
+        good = np.abs(df) > 1e-300
+        lam = np.clip(lam - np.where(good, f / np.where(good, df, 1.0), 0.0), LAM_MIN, LAM_MAX)
+    return np.where(ok & np.isfinite(lam), lam, 1.0)
+
+
+def deform_meshes(mesh_model: MeshModel, x, frames, elongation, rule: str = "volume",
+                  out=None) -> np.ndarray:
+    """Vertices of every muscle mesh at one posture.
+
+    x : (N, 3) m, node positions; frames : (N, 3, 3) from
+    :func:`.frames.node_frames`; elongation : (N-1,) per-segment current length /
+    relaxed rest length (boundary pseudo-segments ignored). rule : ``volume``
+    (default, k = 1/sqrt(e)), ``paper`` (k = sqrt(e)) or ``exact`` (``volume``
+    plus one radial factor per muscle restoring the rest volume).
+    out : optional (V, 3) float64 array to write into.
+    Returns (V, 3) float64, m.
+    """
+    mm = mesh_model
+    if rule not in RULES:
+        raise ValueError(f"unknown rule '{rule}' (expected one of {RULES})")
+    k = radial_factor(param_elongation(mm, elongation), mm.param_tendon, rule)   # (U,)
+    parts = _parts(mm, x, frames)
+    V = mm.n_vertices
+    c, r = parts[:V], parts[V:]
+    if rule == "exact":
+        tend = np.flatnonzero(mm.param_tendon[mm.vert_param])
+        c_fixed = c.copy()
+        c_fixed[tend] += r[tend]                      # tendons do not take lam
+        r_free = r * np.where(mm.param_tendon, 0.0, k)[mm.vert_param][:, None]
+        coef = _volume_cubic(mm, c_fixed, r_free)
+        lam = _solve_lambda(coef, mm.rest_volume, mm.closed & (mm.vert_num > 0))
+        k = np.where(mm.param_tendon, 1.0, k * lam[mm.param_muscle])
+    flat = np.repeat(k[mm.vert_param], 3)             # contiguous 1-D ops: cheapest form
+    flat *= r.ravel()
+    flat += c.ravel()
+    if out is None:
+        return flat.reshape(V, 3)
+    out[...] = flat.reshape(V, 3)
+    return out
+
+
+def volumes(mesh_model: MeshModel, vertices) -> np.ndarray:
+    """Signed volume (M,) m^3 of each muscle's mesh (0 for a muscle without one;
+    meaningful only where ``mesh_model.closed``)."""
+    mm = mesh_model
+    m = len(mm.vert_adr)
+    out = np.zeros(m)
+    if len(mm.triangles) == 0:
+        return out
+    vt = _relative(mm, np.asarray(vertices, dtype=np.float64))
+    for a, b in _chunks(mm):
+        g = vt.take(mm.tri_t[:, a:b], axis=1)
+        out += np.bincount(mm.tri_muscle[a:b], weights=_dot_t(g[:, 0], _cross_t(g[:, 1], g[:, 2])),
+                           minlength=m)
+    return out / 6.0
+
+
+def strain_colors(vertex_e, shortening=0.3, lengthening=None) -> np.ndarray:
+    """Per-vertex strain colours (V, 4) float32 RGBA in [0, 1], opaque: white at rest
+    length (e = 1), blending to blue at ``e = 1 - shortening`` and below
+    (shortened) and to red at ``e = 1 + lengthening`` and above (lengthened).
+
+    vertex_e : (V,) elongations (:func:`vertex_elongation`); shortening,
+    lengthening : floats or (V,) arrays (e.g. each vertex's muscle range,
+    ``ranges[mesh_model.vert_muscle]``); ``lengthening`` defaults to ``shortening``.
+    """
+    e = np.asarray(vertex_e, dtype=np.float64)
+    e = np.where(np.isfinite(e), e, 1.0)
+    lengthening = shortening if lengthening is None else lengthening
+    s = np.clip((1.0 - e) / np.maximum(shortening, 1e-9), 0.0, 1.0)
+    g = np.clip((e - 1.0) / np.maximum(lengthening, 1e-9), 0.0, 1.0)
+    out = np.ones((len(e), 4), dtype=np.float32)
+    out[:, 0] -= s                       # toward blue (0, 0, 1)
+    out[:, 1] -= s + g                   # only one of s, g is non-zero
+    out[:, 2] -= g                       # toward red (1, 0, 0)
+    return out

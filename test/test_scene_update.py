@@ -1,0 +1,60 @@
+"""Scene.update as a whole: rollback of unusable postures, meshes on demand, caching."""
+import textwrap
+
+import numpy as np
+
+from muscle_ros.model import Scene
+
+SCENE = textwrap.dedent("""
+    skeleton:
+      bones: [base, arm]
+      joints:
+        - {name: slide, type: prismatic, parent: base, child: arm, axis: [1, 0, 0]}
+    muscles:
+      - name: m
+        nodes:
+          - {position: [0.0, 0, 0], bone: base}
+          - {position: [0.05, 0, 0], bone: base}
+          - {position: [0.10, 0, 0], bone: base}
+          - {position: [0.15, 0, 0], bone: arm}
+        mesh: {rings: 12, sides: 8}
+    """)
+
+
+def test_an_absurd_posture_is_rolled_back_and_nothing_non_finite_escapes():
+    scene = Scene.from_yaml(SCENE)
+    good = scene.update({"slide": 0.01})
+    before = scene.state.x.copy()
+    bad = scene.update({"slide": 1e300})
+    assert bad.posture_rejected and not bad.recomputed
+    np.testing.assert_array_equal(scene.state.x, before)
+    np.testing.assert_array_equal(bad["m"].nodes, good["m"].nodes)
+    assert np.isfinite(bad["m"].vertices).all()
+    assert scene.joints.values[0] == 0.01                  # the joint kept its last value
+    again = scene.update({"slide": -0.02})
+    assert not again.posture_rejected
+    assert again["m"].length < good["m"].length
+
+
+def test_meshes_only_when_asked_and_a_cached_posture_gets_them_later():
+    scene = Scene.from_yaml(SCENE)
+    lines = scene.update({"slide": 0.02}, meshes=False)
+    assert lines["m"].vertices is None
+    full = scene.update({"slide": 0.02})                    # same posture, now with meshes
+    assert full["m"].vertices is not None and full["m"].triangles is not None
+    assert full["m"].volume > 0 and full["m"].rest_volume > 0
+    cached = scene.update({"slide": 0.02})
+    assert not cached.recomputed and cached["m"].vertices is not None
+
+
+def test_volume_rules_and_strain_colours():
+    scene = Scene.from_yaml(SCENE)
+    scene.volume_rule = "exact"
+    r = scene.update({"slide": -0.04})                      # a third shorter
+    assert abs(r["m"].volume / r["m"].rest_volume - 1) < 1e-3
+    scene.strain_colors = True
+    scene.volume_rule = "paper"
+    scene.state.q_last = None
+    r = scene.update({"slide": -0.04})
+    assert r["m"].colors.shape == (len(r["m"].vertices), 4)
+    assert r["m"].volume / r["m"].rest_volume < 0.7         # the scanned sqrt(e) rule loses it
