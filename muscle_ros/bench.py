@@ -147,10 +147,80 @@ def synthetic_scene_yaml(n_muscles: int, nodes: int = 8, with_field: bool = True
     return "\n".join(lines) + "\n"
 
 
-def run_bench(scene_path: str, postures: int = 2000, quick: bool = False, out=print):
+STAGES = ("lines", "mesh", "markers", "node")
+
+
+def volume_table(scene: Scene, out=print):
+    """Volume ratio per rule and posture over the scene's muscles (min .. max)."""
+    named = {n: n for n in scene.joint_names}
+    poses = [("rest", {})]
+    for key, value in (("elbow", 1.57), ("elbow", 2.2), ("abduction", 1.57),
+                       ("pronation", 1.5), ("flexion", 1.57)):
+        joint = next((n for n in named if key in n), None)
+        if joint:
+            poses.append((f"{joint}={value:g}", {joint: value}))
+    out(f"\nvolume / rest volume per rule and posture ({len(scene.muscle_names)} muscles, "
+        "worst muscle each side):")
+    out(f"  {'posture':28s} " + " ".join(f"{r:>22s}" for r in ("volume", "paper", "exact")))
+    for label, pose in poses:
+        cells = []
+        for rule in ("volume", "paper", "exact"):
+            scene.reset()
+            scene.volume_rule = rule
+            res = scene.update(pose)
+            ratio = np.array([m.volume / m.rest_volume for m in res if m.volume])
+            cells.append(f"{100 * (ratio.min() - 1):+8.2f} .. {100 * (ratio.max() - 1):+7.2f} %")
+        out(f"  {label:28s} " + " ".join(f"{c:>22s}" for c in cells))
+    scene.reset()
+    scene.volume_rule = "volume"
+
+
+def run_bench(scene_path: str, postures: int = 2000, quick: bool = False, out=print,
+              stages=STAGES):
     if quick:
         postures = min(postures, 60)
     out(f"machine: {machine()}")
+    if "lines" in stages:
+        _lines_bench(scene_path, postures, quick, out)
+    if "mesh" in stages:
+        scene = Scene.from_file(scene_path)
+        mot = motion(scene, max(postures // 4, 20))
+        lines_only = np.median([_timed(scene.update, p, meshes=False) for p in mot])
+        scene.reset()
+        full = np.median([_timed(scene.update, p) for p in mot])
+        nv = scene.mesh_model.n_vertices
+        out(f"\nScene.update on {scene_path} with meshes ({nv} vertices): median "
+            f"{full * 1e6:.0f} us; action lines only {lines_only * 1e6:.0f} us")
+        volume_table(scene, out)
+        from .mesh_bench import mesh_bench
+        if quick:
+            mesh_bench(repeats=20, counts=((24, 24),), report=out)
+        else:
+            mesh_bench(report=out)
+    if "markers" in stages:
+        from .ros.marker_bench import benchmark
+        r = benchmark(n_points=30000, repeats=3 if quick else 9)
+        out(f"\nMarker encoding, 30000 points with colours: rclpy objects + serialize "
+            f"{r['rclpy_s'] * 1e3:.1f} ms, numpy CDR encoder {r['codec_s'] * 1e3:.2f} ms: "
+            f"{r['ratio']:.0f}x faster")
+    if "node" in stages:
+        from .ros.node_bench import run_node_bench
+        import io
+        buf = io.StringIO()
+        run_node_bench(scene_path, updates=60 if quick else 500, warmup=10 if quick else 50,
+                       flood_sec=1.0 if quick else 3.0, stream=buf)
+        out("\nend to end (JointState in -> all Markers and diagnostics out):")
+        for line in buf.getvalue().splitlines():
+            out("  " + line)
+
+
+def _timed(fn, *a, **k) -> float:
+    t0 = time.perf_counter()
+    fn(*a, **k)
+    return time.perf_counter() - t0
+
+
+def _lines_bench(scene_path, postures, quick, out):
     scene = Scene.from_file(scene_path)
     out(f"scene {scene_path}: {len(scene.muscle_names)} muscles, {scene.lines.n_nodes} nodes, "
         f"{scene.lines.fields.n} fields, {len(scene.lines.fields.pair_seg)} field-segment pairs")

@@ -64,7 +64,10 @@ def cmd_sweep(args) -> int:
 
 def cmd_bench(args) -> int:
     from .bench import run_bench
-    run_bench(_resolve_scene(args.scene), postures=args.postures, quick=args.quick)
+    from .bench import STAGES
+    stages = STAGES if args.stage == "all" else (args.stage,)
+    run_bench(_resolve_scene(args.scene), postures=args.postures, quick=args.quick,
+              stages=stages)
     return 0
 
 
@@ -146,6 +149,8 @@ def main(argv=None) -> int:
     _scene_arg(p)
     p.add_argument("--postures", type=int, default=2000, help="postures to time (default 2000)")
     p.add_argument("--quick", action="store_true", help="a short run (for smoke tests)")
+    p.add_argument("--stage", choices=("all", "lines", "mesh", "markers", "node"),
+                   default="all", help="which measurements (default all)")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("render", help="draw the muscles at a posture into a PNG")

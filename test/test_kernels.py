@@ -153,3 +153,14 @@ def test_kinematics_and_behaviours_match_the_reference(scene):
         ref = np.zeros((lm.n_nodes, 3))
         np.add.at(ref, lm.pair_node, carried * lm.pair_weight[:, None])
         np.testing.assert_allclose(al.predicted_positions(lm, T), ref, atol=1e-14)
+
+
+def test_mesh_volumes_match_the_reference():
+    from muscle_ros.model import mesh as meshmod
+    sc = Scene.from_yaml(synthetic_scene_yaml(3, nodes=6, with_field=False))
+    r = sc.update({"elbow": 1.1})
+    verts = np.concatenate([m.vertices for m in r])
+    got = sc._volumes(verts)
+    ref = meshmod.volumes(sc.mesh_model, verts)
+    np.testing.assert_allclose(got, ref, rtol=1e-12)
+    assert (got > 0).all()

@@ -471,3 +471,21 @@ def test_benchmark_returns_positive_finite_figures():
     r = benchmark(n_points=30, repeats=2)
     for key in ("rclpy_s", "codec_s", "ratio"):
         assert math.isfinite(r[key]) and r[key] > 0
+
+
+def test_indexed_encoding_equals_the_soup_encoding():
+    """Gathering triangles straight into the buffer gives the bytes of the explicit soup."""
+    rng = np.random.default_rng(11)
+    verts = rng.normal(size=(50, 3))
+    tris = rng.integers(0, 50, size=(40, 3))
+    cols = rng.uniform(size=(50, 4)).astype(np.float32)
+    enc = TriangleListEncoder("m", 3, "world")
+    assert enc.encode(1, 2, verts, indices=tris) == enc.encode(1, 2, verts[tris].reshape(-1, 3))
+    assert enc.encode(1, 2, verts, cols, indices=tris) == \
+        enc.encode(1, 2, verts[tris].reshape(-1, 3), cols[tris].reshape(-1, 4))
+    with pytest.raises(ValueError, match="out of range"):
+        enc.encode(1, 2, verts, indices=tris + 50)
+    bad = verts.copy()
+    bad[tris[3, 1]] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        enc.encode(1, 2, bad, indices=tris)

@@ -634,3 +634,24 @@ def carry_nodes(bone_T, pair_node, pair_bone, pair_weight, pair_local, out):
                 acc += bone_T[b, i, k] * pair_local[p, k]
             out[a, i] += w * acc
     return out
+
+
+@njit
+def mesh_volumes(vertices, triangles, tri_muscle, origin, out):
+    """Signed volume (M,) m^3 of each muscle's closed mesh: the sum of the tetrahedra
+    (origin, a, b, c) / 6 over its triangles, relative to one point per muscle
+    (``origin`` (M,3)) for round-off. Same as ``mesh.volumes``."""
+    out[:] = 0.0
+    for k in range(triangles.shape[0]):
+        m = tri_muscle[k]
+        a, b, c = triangles[k, 0], triangles[k, 1], triangles[k, 2]
+        ax, ay, az = vertices[a, 0] - origin[m, 0], vertices[a, 1] - origin[m, 1], \
+            vertices[a, 2] - origin[m, 2]
+        bx, by, bz = vertices[b, 0] - origin[m, 0], vertices[b, 1] - origin[m, 1], \
+            vertices[b, 2] - origin[m, 2]
+        cx, cy, cz = vertices[c, 0] - origin[m, 0], vertices[c, 1] - origin[m, 1], \
+            vertices[c, 2] - origin[m, 2]
+        out[m] += ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
+    for m in range(out.shape[0]):
+        out[m] /= 6.0
+    return out

@@ -21,6 +21,7 @@ import numpy as np
 
 from . import action_line as al
 from . import fields as fieldmod
+from . import kernels
 from . import frames as framemod
 from . import mesh as meshmod
 from .scene_file import SceneSpec, load_scene_file, load_scene_text
@@ -253,6 +254,17 @@ class Scene:
         st.last = result
         return result
 
+    def _volumes(self, verts) -> np.ndarray:
+        """Per-muscle mesh volume (M,) m^3 (compiled kernel when there is one)."""
+        mm = self.mesh_model
+        if not kernels.AVAILABLE:
+            return meshmod.volumes(mm, verts)
+        origin = np.zeros((len(mm.vert_adr), 3))
+        has = mm.vert_num > 0
+        origin[has] = verts[mm.vert_adr[has]]
+        return kernels.mesh_volumes(verts, mm.triangles, mm.tri_muscle, origin,
+                                    np.zeros(len(mm.vert_adr)))
+
     def _roll_back(self, snapshot, t, unknown, rejected) -> UpdateResult:
         """Undo an update whose numbers cannot be used; nothing non-finite stays."""
         st = self.state
@@ -341,7 +353,7 @@ class Scene:
         if bones is not None and mm.n_vertices:
             frames = framemod.node_frames(self.frame_model, x, bones, state=self.state.frames)
             verts = meshmod.deform_meshes(mm, x, frames, elong, self.volume_rule)
-            vols = meshmod.volumes(mm, verts)
+            vols = self._volumes(verts)
             cols = (meshmod.strain_colors(meshmod.vertex_elongation(mm, elong),
                                           *self._vertex_range)
                     if self.strain_colors else None)

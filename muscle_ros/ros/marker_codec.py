@@ -289,7 +289,8 @@ class TriangleListEncoder:
 
     # -- encoding ----------------------------------------------------------
 
-    def encode(self, stamp_sec: int, stamp_nanosec: int, points, colors=None) -> bytes:
+    def encode(self, stamp_sec: int, stamp_nanosec: int, points, colors=None,
+               indices=None) -> bytes:
         """Serialized ``visualization_msgs/Marker`` (encapsulation header + body).
 
         Parameters
@@ -302,6 +303,10 @@ class TriangleListEncoder:
         colors : array_like, shape (n, 4), float in [0, 1], or None
             Per-vertex RGBA, written as float32; None sends no colours (RViz
             then uses ``color_rgba``).
+        indices : array_like, shape (k, 3), int, or None
+            Triangles indexing ``points`` (and ``colors``): the triangle soup
+            ``points[indices]`` is gathered straight into the message buffer,
+            without an intermediate (3k, 3) copy.
 
         Returns
         -------
@@ -314,7 +319,7 @@ class TriangleListEncoder:
             Wrong shapes, n not a multiple of 3, colour count != n, a
             non-finite point, or a colour outside [0, 1] (or NaN).
         """
-        return self._encode(stamp_sec, stamp_nanosec, points, colors, 0, True)
+        return self._encode(stamp_sec, stamp_nanosec, points, colors, 0, True, indices)
 
     def encode_body(self, stamp_sec: int, stamp_nanosec: int, points, colors=None,
                     base_offset: int = 0) -> bytes:
@@ -329,11 +334,19 @@ class TriangleListEncoder:
             raise ValueError(f"base_offset must be a multiple of 4, got {base_offset}")
         return self._encode(stamp_sec, stamp_nanosec, points, colors, base_offset, False)
 
-    def _encode(self, sec, nanosec, points, colors, base_offset, header) -> bytes:
+    def _encode(self, sec, nanosec, points, colors, base_offset, header, indices=None) -> bytes:
         pts = np.asarray(points)
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise ValueError(f"points must have shape (n, 3), got {pts.shape}")
-        n = pts.shape[0]
+        idx = None
+        if indices is not None:
+            idx = np.asarray(indices)
+            if idx.ndim != 2 or idx.shape[1] != 3 or not np.issubdtype(idx.dtype, np.integer):
+                raise ValueError(f"indices must be (k, 3) integers, got {idx.shape} {idx.dtype}")
+            if idx.size and (idx.min() < 0 or idx.max() >= len(pts)):
+                raise ValueError(f"indices out of range for {len(pts)} points")
+            idx = idx.reshape(-1)
+        n = pts.shape[0] if idx is None else idx.shape[0]
         if n % 3:
             raise ValueError(f"a triangle list needs a multiple of 3 points, got {n}")
         if colors is None:
@@ -342,9 +355,10 @@ class TriangleListEncoder:
             col = np.asarray(colors)
             if col.ndim != 2 or col.shape[1] != 4:
                 raise ValueError(f"colors must have shape (n, 4), got {col.shape}")
-            m = col.shape[0]
-            if m != n:
-                raise ValueError(f"{m} colours for {n} points; need one per point")
+            m = col.shape[0] if idx is None else n
+            if col.shape[0] != len(pts):
+                raise ValueError(f"{col.shape[0]} colours for {len(pts)} points; need one "
+                                 "per point")
         stamp = _stamp(sec, nanosec)
 
         lay = self._layouts[base_offset % 8 // 4]
@@ -361,7 +375,12 @@ class TriangleListEncoder:
         _U32.pack_into(buf, c, n)
         if n:
             view = np.frombuffer(buf, dtype="<f8", count=3 * n, offset=p).reshape(n, 3)
-            view[...] = pts  # casts float32/int input as needed
+            if idx is None:
+                view[...] = pts  # casts float32/int input as needed
+            elif pts.dtype == np.float64:
+                np.take(pts, idx, axis=0, out=view)
+            else:
+                view[...] = pts[idx]
             # min/max propagate NaN and see +-Inf; two passes, no temporaries.
             if not (np.isfinite(view.min()) and np.isfinite(view.max())):
                 bad = np.argwhere(~np.isfinite(view))[0]
@@ -370,7 +389,12 @@ class TriangleListEncoder:
         _U32.pack_into(buf, q, m)
         if m:
             cview = np.frombuffer(buf, dtype="<f4", count=4 * m, offset=q + 4).reshape(m, 4)
-            cview[...] = col
+            if idx is None:
+                cview[...] = col
+            elif col.dtype == np.float32:
+                np.take(col, idx, axis=0, out=cview)
+            else:
+                cview[...] = col[idx]
             if not (cview.min() >= 0.0 and cview.max() <= 1.0):  # False for NaN
                 bad = np.argwhere(~((cview >= 0.0) & (cview <= 1.0)))[0]
                 raise ValueError(f"colour component at {tuple(bad)} is "

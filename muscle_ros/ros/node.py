@@ -61,6 +61,7 @@ __all__ = ["MuscleNode", "main", "load_scene", "action_line_tube", "NodeStats",
 NODE_NAME = "muscle_node"
 #: Seconds between two logs of the same warning.
 THROTTLE_SEC = 5.0
+ARRAY_PERIOD = 1.0          # s: the latched MarkerArray is refreshed at most this often
 #: Period of the housekeeping timer (late subscribers, trailing markers).
 HOUSEKEEPING_SEC = 0.1
 try:                                    # the mesh module's rules, when it exists
@@ -356,6 +357,8 @@ class MuscleNode(Node):
         self._gate = _MarkerGate(self._cfg["max_marker_rate"])
         self._markers_current = False
         self._delete_pending = True       # clear what a previous run left in RViz
+        self._array_blobs = None          # the newest scene for the latched array
+        self._array_sent = -1e9           # monotonic time of the last array
         self._last_stamp = (0, 0)
         self._last_t: float | None = None
         self._last_input_mono = -math.inf
@@ -605,6 +608,20 @@ class MuscleNode(Node):
         self._diag_pub.publish(diag.diagnostic_array(statuses, *stamp, self.frame_id))
         self.stats.diagnostics += 1
 
+    def _indexed(self, r):
+        """(points (V,3), colours (V,4) or None, triangles (T,3) or None) of one muscle:
+        with triangles the encoder gathers the soup straight into the message."""
+        verts, tris = getattr(r, "vertices", None), getattr(r, "triangles", None)
+        strain = self._cfg["strain_colors"]
+        if verts is None or tris is None or (strain and getattr(r, "colors", None) is None):
+            pts, cols = self._soup(r)
+            return pts, cols, None
+        if not strain:
+            return verts, None, tris
+        c = np.clip(np.asarray(r.colors, dtype=np.float32), 0.0, 1.0)
+        c[:, 3] = self._cfg["color"][3]
+        return verts, c, tris
+
     def _soup(self, r):
         """Triangle soup (3k, 3) and colours (3k, 4) or None of one muscle result."""
         strain = self._cfg["strain_colors"]
@@ -640,9 +657,9 @@ class MuscleNode(Node):
             self._marker_pub.publish(blobs[0])
             self._delete_pending = False
         for r in result:
-            pts, cols = self._soup(r)
+            pts, cols, tris = self._indexed(r)
             try:
-                data = m.encoders[r.name].encode(sec, nsec, pts, cols)
+                data = m.encoders[r.name].encode(sec, nsec, pts, cols, indices=tris)
             except ValueError as exc:        # a non-finite vertex: skip this muscle
                 if self._throttle.ready("marker"):
                     self.stats.warned("marker")
@@ -651,16 +668,29 @@ class MuscleNode(Node):
                 continue
             self._marker_pub.publish(data)
             blobs.append(data)
-        # the latched array is the whole scene: DELETEALL first, then every muscle
-        self._array_pub.publish(encode_marker_array(blobs))
+        # the latched array is the whole scene (DELETEALL first, then every muscle) for
+        # late subscribers: refreshed at most every ARRAY_PERIOD s of wall time, the
+        # housekeeping timer sends the newest one when a refresh was held back
+        self._array_blobs = blobs
+        if time.monotonic() - self._array_sent >= ARRAY_PERIOD:
+            self._publish_array()
         self._markers_current = True
         self.stats.marker_batches += 1
+
+    def _publish_array(self) -> None:
+        if self._array_blobs is not None:
+            self._array_pub.publish(encode_marker_array(self._array_blobs))
+            self._array_blobs = None
+            self._array_sent = time.monotonic()
 
     # -- timers and services ------------------------------------------------
     def _on_housekeeping(self) -> None:
         """Publish markers that are owed: to a subscriber that arrived while the
         stream was idle, or the last posture held back by ``max_marker_rate``."""
         with self._lock:
+            if self._array_blobs is not None and \
+                    time.monotonic() - self._array_sent >= ARRAY_PERIOD:
+                self._publish_array()
             if self._markers_current or self._marker_subscribers() == 0:
                 return
             if time.monotonic() - self._last_input_mono < max(self._gate.period, 0.05):
