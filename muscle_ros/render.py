@@ -9,8 +9,8 @@ import numpy as np
 
 VIEWS = {"front": (0.0, 0.0), "side": (0.0, -90.0), "back": (0.0, 180.0),
          "top": (90.0, -90.0), "iso": (20.0, -60.0)}
-PALETTE = ["#c0392b", "#e67e22", "#d35400", "#8e44ad", "#2980b9", "#16a085", "#27ae60",
-           "#f39c12", "#c0392b", "#7f8c8d"]
+PALETTE = ["#c0392b", "#e67e22", "#8e44ad", "#2980b9", "#16a085", "#27ae60", "#f1c40f",
+           "#d35400", "#e84393", "#7f8c8d", "#2c3e50", "#00b894"]
 
 
 def parse_pose(text: str | None) -> dict:
@@ -69,6 +69,7 @@ def render(scene, positions: dict, out_path: str, view: str = "front", lines: bo
     light = np.array([0.4, -0.6, 0.7])
     light /= np.linalg.norm(light)
     pts = []
+    legend = []
     for i, m in enumerate(result):
         if m.vertices is not None and m.triangles is not None and len(m.triangles):
             tri = m.vertices[m.triangles]
@@ -83,6 +84,8 @@ def render(scene, positions: dict, out_path: str, view: str = "front", lines: bo
             col = np.clip(base * shade[:, None], 0, 1)
             ax.add_collection3d(Poly3DCollection(tri, facecolors=col, edgecolors="none"))
             pts.append(m.vertices)
+            legend.append(matplotlib.patches.Patch(color=PALETTE[i % len(PALETTE)],
+                                                   label=m.name))
         if lines or m.vertices is None:
             ax.plot(*m.nodes.T, "-o", color="k", lw=1.0, ms=2.0)
             pts.append(m.nodes)
@@ -103,12 +106,14 @@ def render(scene, positions: dict, out_path: str, view: str = "front", lines: bo
     ax.set_xlim(mid[0] - half, mid[0] + half)
     ax.set_ylim(mid[1] - half, mid[1] + half)
     ax.set_zlim(mid[2] - half, mid[2] + half)
-    ax.set_box_aspect((1, 1, 1))
+    ax.set_box_aspect((1, 1, 1), zoom=1.6)
     elev, azim = VIEWS.get(view, VIEWS["front"])
     ax.view_init(elev=elev, azim=azim)
     ax.set_axis_off()
     if title:
         ax.set_title(title)
+    if legend and not strain:
+        ax.legend(handles=legend, loc="lower left", fontsize=7, frameon=False)
     if own:
         fig.tight_layout()
         fig.savefig(out_path)
