@@ -114,12 +114,12 @@ def stage_costs(scene: Scene, postures: list[dict]) -> dict:
                 iterations=np.array(iters))
 
 
-def update_costs(scene: Scene, postures: list[dict]) -> np.ndarray:
-    """Wall time of ``scene.update`` per posture (s)."""
+def update_costs(scene: Scene, postures: list[dict], meshes: bool = False) -> np.ndarray:
+    """Wall time of ``scene.update`` per posture (s); action lines only by default."""
     out = np.empty(len(postures))
     for i, p in enumerate(postures):
         t0 = time.perf_counter()
-        scene.update(p)
+        scene.update(p, meshes=meshes)
         out[i] = time.perf_counter() - t0
     return out
 
@@ -234,7 +234,7 @@ def _lines_bench(scene_path, postures, quick, out):
     out(f"  Newton iterations per posture: median {np.median(it):.0f}, p90 "
         f"{np.percentile(it, 90):.0f}, max {it.max()}")
     u = update_costs(scene, mot)
-    out(f"  Scene.update {_stats(u)}")
+    out(f"  Scene.update (action lines, results included) {_stats(u)}")
     out("  calibration (DESIGN.md, measured on this machine kind): OpenSim arm26 six wrapped "
         "paths ~61 us/posture; MuJoCo six tendons ~2.2 us")
 

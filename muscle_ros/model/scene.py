@@ -12,7 +12,6 @@ muscles at once and returns per-muscle views of the state arrays.
 """
 from __future__ import annotations
 
-import copy
 import math
 import os
 from dataclasses import dataclass, field, replace
@@ -29,18 +28,6 @@ from .skeleton import JointPositions, Skeleton
 
 REST_TOLERANCE = 1e-10
 MAX_COORDINATE = 1e6        # m: a posture that puts a node farther away is rejected
-
-
-def _finite(result) -> bool:
-    for m in result:
-        if not (np.isfinite(m.nodes).all() and np.isfinite(m.elongation).all()
-                and math.isfinite(m.length) and math.isfinite(m.residual)):
-            return False
-        if m.vertices is not None and not np.isfinite(m.vertices).all():
-            return False
-        if m.volume is not None and not math.isfinite(m.volume):
-            return False
-    return True
 
 
 @dataclass
@@ -190,10 +177,13 @@ class Scene:
         self.rest_nodes = x
         seg = np.linalg.norm(np.diff(x, axis=0), axis=1)
         self.rest_segment_length = np.where(lm.seg_real, np.maximum(seg, al.SEG_EPS), 1.0)
+        self._adr, self._num = lm.adr.tolist(), lm.num.tolist()
+        self._rest_length_list = None         # set below, with rest_length
         self.rest_iterations = it
         self.rest_residual = float(res.max(initial=0.0))
         self.rest_length = np.add.reduceat(np.where(lm.seg_real, seg, 0.0), lm.adr) \
             if lm.n_nodes > 1 else np.zeros(len(lm.adr))
+        self._rest_length_list = [float(v) for v in self.rest_length]
         self.state = LineState(x=x.copy(), v=np.zeros_like(x), pred=pred,
                                dynamic=lm.dynamic0.copy(), q_last=None)
 
@@ -221,8 +211,10 @@ class Scene:
         dynamic mode (``None``: one internal time step after the last update).
         ``meshes=False`` skips the surface meshes (action lines only)."""
         st = self.state
+        # the state's arrays are replaced, never written into, by an update: keeping
+        # references is enough to roll back
         snapshot = (self.joints.values.copy(), st.x, st.v, st.pred, st.t, st.t0, st.steps,
-                    copy.deepcopy(st.frames))
+                    replace(st.frames))
         unknown, rejected = self.joints.set(positions or {})
         if t is not None and not math.isfinite(t):
             t = None
@@ -248,7 +240,7 @@ class Scene:
             st.frames = framemod.FrameState()
         result = self._results(iters, res, t, unknown, rejected, reset,
                                bones if meshes else None)
-        if not _finite(result):
+        if not self._finite:
             return self._roll_back(snapshot, t, unknown, rejected)
         st.last_lines_only = not meshes
         st.last = result
@@ -337,23 +329,28 @@ class Scene:
         return total_it, res, reset
 
     def _results(self, iters, res, t, unknown, rejected, reset, bones=None) -> UpdateResult:
+        """Per-muscle views of the state; sets ``self._finite`` (every number finite)."""
         lm, x = self.lines, self.state.x
         d = np.diff(x, axis=0)
         seg = np.sqrt(np.einsum("ij,ij->i", d, d))
         elong = seg / self.rest_segment_length
+        finite = bool(np.isfinite(elong).all() and np.isfinite(x).all()
+                      and np.isfinite(res).all())
         lengths = np.add.reduceat(np.where(lm.seg_real, seg, 0.0), lm.adr) if lm.n_nodes > 1 \
             else np.zeros(len(lm.adr))
         out = {}
-        for m, name in enumerate(lm.muscle_names):
-            a, n = int(lm.adr[m]), int(lm.num[m])
-            out[name] = MuscleResult(name, x[a:a + n], float(lengths[m]),
-                                     float(self.rest_length[m]), elong[a:a + n - 1],
-                                     int(iters), float(res[m]))
+        iters = int(iters)
+        for name, a, n, length, rest, r in zip(lm.muscle_names, self._adr, self._num,
+                                                lengths.tolist(), self._rest_length_list,
+                                                res.tolist()):
+            out[name] = MuscleResult(name, x[a:a + n], length, rest, elong[a:a + n - 1],
+                                     iters, r)
         mm = self.mesh_model
         if bones is not None and mm.n_vertices:
             frames = framemod.node_frames(self.frame_model, x, bones, state=self.state.frames)
             verts = meshmod.deform_meshes(mm, x, frames, elong, self.volume_rule)
             vols = self._volumes(verts)
+            finite = finite and bool(np.isfinite(verts).all() and np.isfinite(vols).all())
             cols = (meshmod.strain_colors(meshmod.vertex_elongation(mm, elong),
                                           *self._vertex_range)
                     if self.strain_colors else None)
@@ -366,6 +363,7 @@ class Scene:
                 if mm.closed[m]:
                     r.volume, r.rest_volume = float(vols[m]), float(mm.rest_volume[m])
                 r.colors = None if cols is None else cols[sl]
+        self._finite = finite
         return UpdateResult(out, t, int(iters), float(res.max(initial=0.0)), unknown, rejected,
                             reset)
 
