@@ -111,7 +111,7 @@ def render(scene, positions: dict, out_path: str, view: str = "front", lines: bo
     ax.view_init(elev=elev, azim=azim)
     ax.set_axis_off()
     if title:
-        ax.set_title(title)
+        ax.set_title(title.replace(",", ", "), fontsize=8, wrap=True)
     if legend and not strain:
         ax.legend(handles=legend, loc="lower left", fontsize=7, frameon=False)
     if own:
