@@ -1,5 +1,5 @@
 # Right upper limb: thorax, clavicle, scapula, a 3-DOF shoulder, elbow, forearm, hand;
-# ten muscles as action lines with fusiform meshes. Format: muscle_ros/model/scene_file.py;
+# ten muscles as action lines with fusiform meshes. Format: doc/scene_format.md;
 # how this scene was built: doc/arm_scene.md.
 #
 # Credit:
@@ -300,12 +300,12 @@ muscles:
       - {tendon: false}   # 4-5
       - {tendon: true}   # 5-6
   # deltoid_middle: MyoArm DELT2; 7 nodes, 0.208 m as authored.
-  # EA 6.6 N belly / 1300 N tendon = about 200 / 3e+04 N/m per segment
-  # (mean belly segment 33 mm, tendon segment 43 mm);
+  # EA 6.9 N belly / 1000 N tendon = about 200 / 3e+04 N/m per segment
+  # (mean segment 35 mm; no segment is marked tendon);
   # damping about 15 % of critical for one segment and one node
   - name: deltoid_middle
-    belly: {stiffness: 6.6, damping: 0.01}
-    tendon: {stiffness: 1300.0, damping: 0.2}
+    belly: {stiffness: 6.9, damping: 0.01}
+    tendon: {stiffness: 1000.0, damping: 0.2}
     node_mass: 0.01
     pretension: 1.0
     mesh: {profile: fusiform, belly_radius: 0.015, tendon_radius: 0.004, rings: 64, sides: 32}
@@ -324,7 +324,7 @@ muscles:
       - {tendon: false}   # 2-3
       - {tendon: false}   # 3-4
       - {tendon: false}   # 4-5
-      - {tendon: true}   # 5-6
+      - {tendon: false}   # 5-6
   # deltoid_posterior: MyoArm DELT3; 7 nodes, 0.154 m as authored.
   # EA 5.2 N belly / 760 N tendon = about 200 / 3e+04 N/m per segment
   # (mean belly segment 26 mm, tendon segment 25 mm);

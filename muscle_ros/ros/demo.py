@@ -253,7 +253,7 @@ def _plot(series: dict, path: str, title: str) -> None:
 
 def run_demo(duration: float = 10.0, out_dir: str = "out", scene_path: str | None = None,
              rate: float = MOTION_RATE_HZ, max_marker_rate: float = 30.0,
-             record_marker_rate: float = 10.0, domain_id: int | None = None,
+             record_marker_rate: float = 2.0, domain_id: int | None = None,
              live: bool | None = None, stream=None) -> dict:
     """Run the node on ``scene_path`` (default: the bundled arm scene) with the demo
     motion for ``duration`` s (Ctrl-C stops it early); write ``demo.mcap`` and
@@ -486,8 +486,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="joint_states rate of the demo motion (Hz, default 100)")
     p.add_argument("--max-marker-rate", type=float, default=30.0,
                    help="the node's max_marker_rate (Hz, default 30)")
-    p.add_argument("--record-marker-rate", type=float, default=10.0,
-                   help="Markers per muscle per second written to the MCAP (default 10)")
+    p.add_argument("--record-marker-rate", type=float, default=2.0,
+                   help="Markers per muscle per second written to the MCAP (default 2)")
     p.add_argument("--no-live", action="store_true", help="no live table, only the final one")
 
 
