@@ -1,7 +1,8 @@
 # Two commands for a fresh clone (see README):
 #   make demo   sets up .venv and runs the node on the bundled arm scene
 #   make test   sets up .venv and runs the test suite
-PYTHON ?= python3
+# ROS 2 Jazzy's PyPI wheels are built for CPython 3.11
+PYTHON ?= $(shell command -v python3.11 >/dev/null 2>&1 && echo python3.11 || echo python3)
 VENV   ?= .venv
 BIN     = $(VENV)/bin
 STAMP   = $(VENV)/.installed
@@ -11,6 +12,7 @@ STAMP   = $(VENV)/.installed
 setup: $(STAMP)
 
 $(STAMP): requirements.txt setup.py
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else "muscle_ros needs Python 3.11 (the ROS 2 Jazzy wheels are cp311); found " + sys.version.split()[0] + ": run make PYTHON=/path/to/python3.11")'
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -r requirements.txt

@@ -35,6 +35,9 @@ def read_motion(path: str, joint_names, rate: float = 30.0):
             except ValueError:
                 raise ValueError(f"{path}: row {r}, column '{header[c]}': "
                                  f"expected a number, found {cell!r}") from None
+            if not math.isfinite(data[r - 2, c]):
+                raise ValueError(f"{path}: row {r}, column '{header[c]}': "
+                                 f"expected a finite number, found {cell!r}")
     if "t" in header:
         t = data[:, header.index("t")]
     else:

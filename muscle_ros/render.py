@@ -33,6 +33,8 @@ def parse_pose(text: str | None) -> dict:
             out[name.strip()] = float(value) * scale
         except ValueError:
             raise ValueError(f"pose item '{item}': '{value}' is not a number") from None
+        if not np.isfinite(out[name.strip()]):
+            raise ValueError(f"pose item '{item}': not a finite number")
     return out
 
 

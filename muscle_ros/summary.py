@@ -27,8 +27,9 @@ def scene_summary(spec: SceneSpec, path: str | None = None) -> str:
         p = np.array([nd.position for nd in m.nodes])
         length = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
         mesh = m.mesh.profile if m.mesh.file is None else f"file {m.mesh.file}"
-        lines.append(f"  {m.name:24s} {n:3d} nodes ({dyn} dynamic), {ten} tendon segments, "
-                     f"rest length {length:.3f} m, mesh {mesh}")
+        lines.append(f"  {m.name:24s} {n:3d} nodes ({dyn} dynamic), {ten} tendon "
+                     f"segment{'' if ten == 1 else 's'}, authored length {length:.3f} m, "
+                     f"mesh {mesh}")
     lines.append(f"fields ({len(spec.fields)}):")
     for f in spec.fields:
         who = "all muscles" if f.muscles is None else ", ".join(f.muscles)

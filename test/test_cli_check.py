@@ -105,7 +105,7 @@ def test_check_valid_scene_prints_the_summary(tmp_path, capsys):
     # muscles with node counts
     assert count(out, "muscles") == 2
     biceps, triceps = section(out, "muscles")
-    assert re.match(r"biceps\s+4 nodes \(2 dynamic\), 2 tendon segments, rest length 0\.\d{3} m, "
+    assert re.match(r"biceps\s+4 nodes \(2 dynamic\), 2 tendon segments, authored length 0\.\d{3} m, "
                     r"mesh fusiform$", biceps), biceps
     assert re.match(r"triceps\s+3 nodes \(1 dynamic\), 0 tendon segments, ", triceps), triceps
     # fields
@@ -217,7 +217,7 @@ def test_check_subprocess_usage_error():
 # ----------------------------------------------------------------------------
 def test_check_bundled_arm_scene(capsys):
     if not ARM.is_file():
-        pytest.skip(f"{ARM.relative_to(REPO)} does not exist yet (another engineer is writing it)")
+        pytest.skip(f"{ARM.relative_to(REPO)} is not in this checkout")
     code, out, err = run_check(capsys, ARM)
     assert code == 0, err
     assert count(out, "muscles") == 10

@@ -283,12 +283,14 @@ def test_meshes_only_while_someone_subscribes(ros):
     calls, core_update = [], node.scene.update
 
     def update(positions=None, t=None, meshes=True):
-        calls.append(meshes)
-        return core_update(positions, t)
+        r = core_update(positions, t, meshes=meshes)
+        calls.append((meshes, all(m.vertices is None for m in r)))
+        return r
     node.scene.update, node._m.takes_meshes = update, True
     for i in range(3):
         ros.send(drec, {"elbow_flexion": 0.2 * i}, 20.0 + i)
-    assert node.stats.updates == 3 and calls == [False, False, False]
+    # asked for no meshes, and the core built none
+    assert node.stats.updates == 3 and calls == [(False, True)] * 3
     assert node.stats.mesh_updates == 0 and node.stats.line_updates == 3
     assert node.stats.marker_batches == 0
     # action lines and diagnostics still ran
@@ -298,7 +300,7 @@ def test_meshes_only_while_someone_subscribes(ros):
     ros.wait_connected(node)
     ros.send(drec, {"elbow_flexion": 1.0}, 30.0)
     wait_markers(mrec, to_stamp(30.0), ["biceps", "triceps", "slider"])
-    assert node.stats.mesh_updates >= 1 and calls[-1] is True
+    assert node.stats.mesh_updates >= 1 and calls[-1] == (True, False)
 
 
 def test_core_meshes_become_the_marker_geometry(ros):
@@ -587,3 +589,31 @@ def test_msgdef_from_introspection_decodes_like_the_msg_files():
         out = dec["visualization_msgs/msg/Marker"](data)
         assert (out.ns, out.type, out.header.frame_id, len(out.points)) == \
             ("biceps", Marker.TRIANGLE_LIST, "f", 3)
+
+
+def test_published_markers_are_the_core_meshes_field_by_field(ros):
+    """Every published field decoded with rclpy equals what the core computed."""
+    from muscle_ros.model import Scene
+    node, mrec, drec = started(ros)
+    pose = {"elbow_flexion": 0.9, "shoulder_abduction": 0.4}
+    ros.send(drec, pose, 60.5)
+    wait_markers(mrec, to_stamp(60.5), ["biceps", "triceps", "slider"])
+    twin = Scene.from_yaml(TEST_SCENE)                    # the same model, outside ROS
+    res = twin.update(pose, t=60.5)
+    seen = set()
+    for raw in mrec.snapshot():
+        msg = deserialize_message(raw, Marker)
+        if msg.type != Marker.TRIANGLE_LIST or (msg.header.stamp.sec, msg.header.stamp.nanosec) \
+                != to_stamp(60.5):
+            continue
+        core = res[msg.ns]
+        soup = core.vertices[core.triangles].reshape(-1, 3)
+        pts = np.array([[p.x, p.y, p.z] for p in msg.points])
+        np.testing.assert_allclose(pts, soup, rtol=0, atol=1e-12)
+        assert msg.header.frame_id == node.frame_id and msg.action == Marker.ADD
+        assert msg.id == 0 and len(msg.colors) == 0
+        assert (msg.pose.orientation.w, msg.pose.position.x) == (1.0, 0.0)
+        assert (msg.scale.x, msg.scale.y, msg.scale.z) == (1.0, 1.0, 1.0)
+        assert msg.text == "" and msg.mesh_resource == "" and len(msg.uv_coordinates) == 0
+        seen.add(msg.ns)
+    assert seen == {"biceps", "triceps", "slider"}

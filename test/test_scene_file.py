@@ -6,7 +6,7 @@ read_muscle, _read_node, _read_mesh, read_field, read_solver, load_scene_file).
 Each case pins the document path of the problem, its kind, the key words of its
 message (what was expected, what was found) and, for misspelt names, the
 close-match suggestion. Where a problem currently drags further problems with it
-(see the xfail tests at the end), the case pins only its own problem (total=None).
+(see the fixed-bug tests at the end), the case pins only its own problem (total=None).
 
 No ROS needed.
 """

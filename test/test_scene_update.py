@@ -58,3 +58,28 @@ def test_volume_rules_and_strain_colours():
     r = scene.update({"slide": -0.04})
     assert r["m"].colors.shape == (len(r["m"].vertices), 4)
     assert r["m"].volume / r["m"].rest_volume < 0.7         # the scanned sqrt(e) rule loses it
+
+
+def test_changing_the_internal_step_counts_steps_from_now():
+    """A live change of time_step must not re-integrate the whole run at the new step."""
+    scene = Scene.from_yaml(SCENE)
+    scene.solver.mode = "dynamic"
+    t = 0.0
+    for i in range(150):                                    # 3 s at 50 Hz
+        t = 0.02 * i
+        scene.update({"slide": 0.01 * np.sin(t)}, t=t)
+    scene.solver.time_step = 1e-4
+    scene.update({"slide": 0.0}, t=t + 0.02)
+    assert scene.state.steps <= round(0.02 / 1e-4) + 1
+    assert np.isfinite(scene.state.x).all()
+
+
+def test_volume_rule_is_checked_and_clears_the_cache():
+    scene = Scene.from_yaml(SCENE)
+    a = scene.update({"slide": -0.04})
+    scene.volume_rule = "paper"
+    b = scene.update({"slide": -0.04})
+    assert b.recomputed and b["m"].volume < a["m"].volume
+    import pytest
+    with pytest.raises(ValueError, match="volume_rule"):
+        scene.volume_rule = "constant"

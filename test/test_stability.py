@@ -285,7 +285,7 @@ def test_insertion_moved_onto_the_origin(mode, tendons):
     m = straight(10, **kw)
     if tendons:
         # 1 um off the line: an exactly collinear fold is a saddle (the dynamic mode stays
-        # on it, belly elongation 0.285; see the xfail test below)
+        # on it, belly elongation 0.285, before springs became tension-only)
         m["nodes"][-1]["position"][1] = 1e-6
     scene = scene_from([m], {"mode": mode})
     t = 0.0

@@ -44,6 +44,8 @@ def load_mesh(path, require_closed: bool = False):
         raise ValueError(f"cannot read mesh '{path}': {exc}") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ValueError(f"no triangles in mesh file '{path}'")
+    if not np.isfinite(np.asarray(mesh.vertices, dtype=np.float64)).all():
+        raise ValueError(f"mesh file '{path}' has non-finite vertex coordinates")
     mesh.merge_vertices(merge_tex=True, merge_norm=True)
     mesh.update_faces(mesh.nondegenerate_faces())
     mesh.remove_unreferenced_vertices()

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -102,6 +103,7 @@ class LineState:
     dynamic: np.ndarray
     t: float | None = None
     t0: float | None = None
+    h: float | None = None      # internal step the step count refers to
     steps: int = 0
     q_last: np.ndarray | None = None
     last: UpdateResult | None = None
@@ -140,8 +142,8 @@ class Scene:
                                       self.solver.gravity, spec.fields)
         self._rest_bones = bone_rest
         self._relax_rest()
-        self.volume_rule = "volume"        # one of mesh.RULES: volume | paper | exact
-        self.strain_colors = False         # per-vertex strain colours in the results
+        self._volume_rule = "volume"
+        self._strain_colors = False
         self.frame_model = framemod.compile_frames(self.lines, self.rest_nodes, bone_rest)
         self.mesh_model = meshmod.compile_meshes(self.lines, self.rest_nodes,
                                                  self.frame_model.rest_frames,
@@ -150,6 +152,30 @@ class Scene:
         self._muscle_triangles = [mm.muscle_triangles(m) for m in range(len(mm.vert_adr))]
         self._vertex_range = (np.array([m.shortening for m in spec.muscles])[mm.vert_muscle],
                               np.array([m.lengthening for m in spec.muscles])[mm.vert_muscle])
+
+    # -- mesh options (changing one recomputes the next posture) ---------------
+    @property
+    def volume_rule(self) -> str:
+        """Radial scaling of the meshes: ``volume`` (1/sqrt(e), default), ``paper``
+        (sqrt(e), as the scanned text reads) or ``exact`` (rest volume kept exactly)."""
+        return self._volume_rule
+
+    @volume_rule.setter
+    def volume_rule(self, rule: str):
+        if rule not in meshmod.RULES:
+            raise ValueError(f"volume_rule must be one of {meshmod.RULES}, got {rule!r}")
+        self._volume_rule = rule
+        self.state.q_last = None
+
+    @property
+    def strain_colors(self) -> bool:
+        """Per-vertex strain colours (V, 4) in the results."""
+        return self._strain_colors
+
+    @strain_colors.setter
+    def strain_colors(self, on: bool):
+        self._strain_colors = bool(on)
+        self.state.q_last = None
 
     # -- construction -------------------------------------------------------
     @classmethod
@@ -284,6 +310,10 @@ class Scene:
         st, lm, sv = self.state, self.lines, self.solver
         h = sv.time_step
         reset = False
+        if st.h != h:                           # a new internal step: count from now
+            st.h = h
+            if st.t is not None:
+                st.t0, st.steps = st.t, 0
         if t is None:
             n_steps = 1
         elif st.t is None or st.t0 is None:
@@ -372,7 +402,7 @@ def bundled_scene_path(name: str = "arm.yaml") -> str:
     """Path of a scene shipped with the package (source tree, pip or colcon install)."""
     here = os.path.dirname(os.path.abspath(__file__))
     candidates = [os.path.join(here, "..", "..", "config", name),        # source / editable
-                  os.path.join(here, "..", "config", name)]              # package data
+                  os.path.join(sys.prefix, "share", "muscle_ros", "config", name)]  # pip
     prefix = os.environ.get("AMENT_PREFIX_PATH", "")
     candidates += [os.path.join(p, "share", "muscle_ros", "config", name)
                    for p in prefix.split(os.pathsep) if p]
