@@ -39,15 +39,8 @@ __all__ = ["run_node_bench", "machine_description", "main"]
 
 def machine_description() -> str:
     """CPU model, cores, Python, rclpy, RMW: one line."""
-    cpu = platform.processor() or "?"
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
+    from ..bench import machine
+    cpu = machine().split(", Python")[0]
     try:
         from importlib.metadata import version
         rclpy_v = version("ros-jazzy-rclpy")
@@ -59,7 +52,7 @@ def machine_description() -> str:
     except Exception:                               # noqa: BLE001
         rmw = os.environ.get("RMW_IMPLEMENTATION", "?")
     from ..model import kernels
-    return (f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, "
+    return (f"{cpu}, {platform.system()} {platform.release()}, "
             f"Python {platform.python_version()}, rclpy {rclpy_v}, {rmw}, "
             f"numba kernels {'on' if kernels.AVAILABLE else 'off'}")
 
