@@ -286,7 +286,7 @@ def test_meshes_only_while_someone_subscribes(ros):
         r = core_update(positions, t, meshes=meshes)
         calls.append((meshes, all(m.vertices is None for m in r)))
         return r
-    node.scene.update, node._m.takes_meshes = update, True
+    node.scene.update = update
     for i in range(3):
         ros.send(drec, {"elbow_flexion": 0.2 * i}, 20.0 + i)
     # asked for no meshes, and the core built none

@@ -26,7 +26,6 @@ to a marker topic and only on the updates that are published
 """
 from __future__ import annotations
 
-import inspect
 import math
 import os
 import threading
@@ -64,10 +63,7 @@ THROTTLE_SEC = 5.0
 ARRAY_PERIOD = 1.0          # s: the latched MarkerArray is refreshed at most this often
 #: Period of the housekeeping timer (late subscribers, trailing markers).
 HOUSEKEEPING_SEC = 0.1
-try:                                    # the mesh module's rules, when it exists
-    from ..model.mesh import RULES as VOLUME_RULES
-except ImportError:                     # pragma: no cover - before the mesh work
-    VOLUME_RULES = ("volume", "paper", "exact")
+from ..model.mesh import RULES as VOLUME_RULES  # noqa: E402
 DEFAULT_COLOR = [0.80, 0.25, 0.25, 1.0]
 
 
@@ -101,7 +97,7 @@ def load_scene(scene_file: str = "", scene_yaml: str = "", muscles=None,
 
 
 # ----------------------------------------------------------------------------
-# Fallback geometry until a muscle has a mesh: a thin tube along the action line
+# Fallback geometry for a muscle without a surface mesh: a thin tube along its line
 # ----------------------------------------------------------------------------
 _TUBE_TRIANGLES: dict = {}
 
@@ -258,7 +254,6 @@ class _Loaded:
     encoders: dict
     ranges: dict                 # muscle -> (shortening, lengthening)
     tube: dict                   # muscle -> (radius, sides)
-    takes_meshes: bool           # scene.update accepts meshes=
     unknown_reported: bool = False
 
 
@@ -418,13 +413,9 @@ class MuscleNode(Node):
         specs = {m.name: m for m in scene.spec.muscles}
         ranges = {n: (specs[n].shortening, specs[n].lengthening) for n in scene.muscle_names}
         tube = {n: (specs[n].mesh.tendon_radius, specs[n].mesh.sides) for n in scene.muscle_names}
-        try:
-            takes = "meshes" in inspect.signature(scene.update).parameters
-        except (TypeError, ValueError):
-            takes = False
         last_t = self._m.joint_input.last_t if hasattr(self, "_m") else None
         loaded = _Loaded(scene, label, JointInput(scene.joint_names, last_t), encoders, ranges,
-                         tube, takes)
+                         tube)
         self._apply_volume_rule(scene, cfg["volume_rule"])
         return loaded
 
@@ -595,9 +586,7 @@ class MuscleNode(Node):
             self.stats.mesh_updates += 1
         else:
             self.stats.line_updates += 1
-        if self._m.takes_meshes:
-            return scene.update(positions, t, meshes=meshes)
-        return scene.update(positions, t)
+        return scene.update(positions, t, meshes=meshes)
 
     # -- output -------------------------------------------------------------
     def _publish_diagnostics(self, result, stamp) -> None:
