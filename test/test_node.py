@@ -617,3 +617,17 @@ def test_published_markers_are_the_core_meshes_field_by_field(ros):
         assert msg.text == "" and msg.mesh_resource == "" and len(msg.uv_coordinates) == 0
         seen.add(msg.ns)
     assert seen == {"biceps", "triceps", "slider"}
+
+
+def test_volume_ratio_stays_in_the_diagnostics_while_meshes_are_skipped(ros):
+    node, mrec, drec = started(ros)
+    ros.send(drec, FLEX, 70.0)                          # with a marker subscriber: meshes
+    first = values(diag_for(drec, to_stamp(70.0))["muscle_node: biceps"])
+    assert "volume_ratio" in first
+    assert node.set_parameters([Parameter("max_marker_rate", value=0.5)])[0].successful
+    lines_before = node.stats.line_updates
+    ros.send(drec, {"elbow_flexion": 1.25}, 70.1)       # held back by the rate: no mesh
+    assert node.stats.line_updates == lines_before + 1
+    second = values(diag_for(drec, to_stamp(70.1))["muscle_node: biceps"])
+    assert second["volume_ratio"] == first["volume_ratio"]
+    assert second["length"] != first["length"]

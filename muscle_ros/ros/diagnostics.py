@@ -83,7 +83,8 @@ def result_is_finite(result) -> bool:
     return True
 
 
-def muscle_report(m, shortening: float, lengthening: float) -> MuscleReport:
+def muscle_report(m, shortening: float, lengthening: float,
+                  last_volume_ratio: float | None = None) -> MuscleReport:
     """Report for one muscle result ``m`` (a ``MuscleResult``).
 
     shortening, lengthening : float
@@ -91,8 +92,9 @@ def muscle_report(m, shortening: float, lengthening: float) -> MuscleReport:
         <= 1 + lengthening``, WARN outside.
 
     Values (in this order): length, rest_length, length_ratio, elongation_min,
-    elongation_max, elongation_mean, volume_ratio (only when the result has
-    a mesh volume), iterations, residual.
+    elongation_max, elongation_mean, volume_ratio (of this update's mesh, else
+    ``last_volume_ratio``, the last one computed, so the keys stay the same while
+    meshes are skipped; absent before any mesh), iterations, residual.
     """
     length, rest = float(m.length), float(m.rest_length)
     ratio = length / rest if rest > 0 else float("nan")
@@ -102,7 +104,7 @@ def muscle_report(m, shortening: float, lengthening: float) -> MuscleReport:
     else:
         e_min = e_max = e_mean = ratio
     vol, rvol = getattr(m, "volume", None), getattr(m, "rest_volume", None)
-    vratio = float(vol) / float(rvol) if vol is not None and rvol else None
+    vratio = float(vol) / float(rvol) if vol is not None and rvol else last_volume_ratio
     raw = [("length", length), ("rest_length", rest), ("length_ratio", ratio),
            ("elongation_min", e_min), ("elongation_max", e_max), ("elongation_mean", e_mean)]
     if vratio is not None:

@@ -353,6 +353,7 @@ class MuscleNode(Node):
         self._markers_current = False
         self._delete_pending = True       # clear what a previous run left in RViz
         self._array_blobs = None          # the newest scene for the latched array
+        self._volume_ratio = {}           # muscle -> last mesh volume / rest volume
         self._array_sent = -1e9           # monotonic time of the last array
         self._last_stamp = (0, 0)
         self._last_t: float | None = None
@@ -441,6 +442,7 @@ class MuscleNode(Node):
         carried = dict(zip(old.joints.names, old.joints.values.tolist()))
         new.scene.joints.set(carried)
         self._m = new
+        self._volume_ratio = {}           # a new scene has new rest volumes
         self._apply_solver(new.scene)
         self._reports = []
         self._markers_current = False
@@ -591,7 +593,11 @@ class MuscleNode(Node):
     # -- output -------------------------------------------------------------
     def _publish_diagnostics(self, result, stamp) -> None:
         m, name = self._m, self.get_name()
-        reports = [diag.muscle_report(r, *m.ranges[r.name]) for r in result]
+        last = self._volume_ratio
+        for r in result:                    # remembered while meshes are skipped
+            if r.volume is not None and r.rest_volume:
+                last[r.name] = r.volume / r.rest_volume
+        reports = [diag.muscle_report(r, *m.ranges[r.name], last.get(r.name)) for r in result]
         self._reports = reports
         statuses = [diag.report_status(r, name, m.label) for r in reports]
         self._diag_pub.publish(diag.diagnostic_array(statuses, *stamp, self.frame_id))
