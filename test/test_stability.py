@@ -600,7 +600,7 @@ signed = st.floats(-1.0, 1.0, allow_nan=False)
 
 
 @st.composite
-def random_scene(draw):
+def random_muscle(draw, name="m"):
     n = draw(st.integers(2, 12))
     a = np.array([draw(signed) for _ in range(3)]) * 0.05
     d = np.array([draw(signed) for _ in range(3)])
@@ -628,9 +628,19 @@ def random_scene(draw):
     segments = [{"stiffness": 10.0 ** draw(st.floats(0.0, 5.0)),
                  "damping": draw(st.sampled_from([0.0, 0.01, 0.1])),
                  "tendon": draw(st.booleans())} for _ in range(n - 1)]
-    muscle = {"name": "m", "nodes": nodes, "segments": segments,
+    muscle = {"name": name, "nodes": nodes, "segments": segments,
               "node_mass": 10.0 ** draw(st.floats(-3, -1)),
-              "pretension": draw(st.sampled_from([0.0, 0.3, 1.0]))}
+              "pretension": draw(st.sampled_from([0.0, 0.3, 1.0])),
+              "mesh": {"rings": 6, "sides": 5}}
+    return muscle, a, d, length
+
+
+@st.composite
+def random_scene(draw):
+    """1 to 3 random muscles, fields near the first one, random mode and postures."""
+    drawn = [draw(random_muscle(f"m{i}")) for i in range(draw(st.integers(1, 3)))]
+    muscles = [m for m, *_ in drawn]
+    _, a, d, length = drawn[0]
     fields = []
     for k in range(draw(st.integers(0, 3))):
         shape = draw(st.sampled_from(["ellipsoid", "metaball", "capsule"]))
@@ -657,14 +667,14 @@ def random_scene(draw):
         q = {j: lo + (hi - lo) * draw(unit) for j, (lo, hi) in JOINT_RANGE.items()
              if draw(st.booleans())}
         postures.append((q, draw(st.sampled_from([None, 0.0, 0.004, 0.033, 0.05, 0.5]))))
-    return muscle, fields, solver, postures
+    return muscles, fields, solver, postures
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(random_scene())
 def test_random_scenes_and_postures_never_give_non_finite_output(case):
-    muscle, fields, solver, postures = case
-    scene = scene_from([muscle], solver, fields)
+    muscles, fields, solver, postures = case
+    scene = scene_from(muscles, solver, fields)
     assert np.isfinite(scene.rest_nodes).all()
     t = 0.0
     for q, dt in postures:
@@ -673,10 +683,15 @@ def test_random_scenes_and_postures_never_give_non_finite_output(case):
         else:
             t += dt
             r = scene.update(q, t=t)
+        # postures within the joint ranges are always usable: none may be rolled back
+        assert not r.posture_rejected
         assert_finite(r)
+        for m in r:
+            assert np.isfinite(m.vertices).all() and np.isfinite(m.volume)
         assert np.isfinite(scene.state.x).all() and np.isfinite(scene.state.v).all()
-        m = r["m"]
-        assert m.nodes.shape == (len(muscle["nodes"]), 3)
-        assert m.elongation.shape == (len(muscle["nodes"]) - 1,)
-        assert np.abs(m.nodes).max() < 100.0
+        for muscle in muscles:
+            m = r[muscle["name"]]
+            assert m.nodes.shape == (len(muscle["nodes"]), 3)
+            assert m.elongation.shape == (len(muscle["nodes"]) - 1,)
+            assert np.abs(m.nodes).max() < 100.0
         assert 0 <= r.iterations
