@@ -100,7 +100,7 @@ def _circle_polyline(u2, v2, r, n_arc=400):
     length, theta = _circle_path(u2, v2, r)
     if theta == 0.0:
         return np.array([u2, v2])
-    du, dv = np.linalg.norm(u2), np.linalg.norm(v2)
+    du = np.linalg.norm(u2)
     pa, pb = math.atan2(u2[1], u2[0]), math.atan2(v2[1], v2[0])
     turn = (pb - pa + math.pi) % (2 * math.pi) - math.pi     # signed, |turn| = gamma
     s = 1.0 if turn >= 0 else -1.0

@@ -47,20 +47,26 @@ MUSCLE = """
       - {{position: [{x:.4f}, {y:.4f}, -0.48], bone: forearm}}
       - {{position: [{x:.4f}, {y:.4f}, -0.55], bone: forearm}}
     segments: [{{tendon: true}}, {{}}, {{}}, {{}}, {{}}, {{}}, {{tendon: true}}]
-    mesh: {{profile: fusiform, belly_radius: 0.012, tendon_radius: 0.003, rings: {rings},
+    mesh: {{profile: {profile}, belly_radius: 0.012, tendon_radius: 0.003, rings: {rings},
             sides: {sides}}}
 """
 
 
-def synthetic_scene(n_muscles=10, rings=64, sides=32) -> Scene:
-    """Two bones, an elbow, ``n_muscles`` 8-node fusiform muscles around the arm, each
-    with ``rings * sides + 2`` vertices (10 x 64 x 32 gives 20,500)."""
+def synthetic_scene_text(n_muscles=10, rings=64, sides=32, profiles=("fusiform",)) -> str:
+    """Scene YAML: two bones, an elbow, ``n_muscles`` 8-node muscles around the arm
+    (tendons at both ends, mesh profiles taken in turn from ``profiles``), each with
+    ``rings * sides + 2`` vertices (10 x 64 x 32 gives 20,500)."""
     text = HEAD
     for i in range(n_muscles):
         a = 2 * math.pi * i / n_muscles
         text += MUSCLE.format(i=i, x=0.04 * math.cos(a), y=0.04 * math.sin(a), rings=rings,
-                              sides=sides)
-    return Scene.from_yaml(text)
+                              sides=sides, profile=profiles[i % len(profiles)])
+    return text
+
+
+def synthetic_scene(n_muscles=10, rings=64, sides=32) -> Scene:
+    """:func:`synthetic_scene_text` compiled, all fusiform."""
+    return Scene.from_yaml(synthetic_scene_text(n_muscles, rings, sides))
 
 
 class Setup:

@@ -16,6 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline
 
+from muscle_ros.mesh_bench import synthetic_scene_text
 from muscle_ros.io.mesh_files import load_mesh, save_mesh
 from muscle_ros.model import Scene
 from muscle_ros.model import mesh as M
@@ -381,38 +382,8 @@ def test_hard_cases_stay_finite_and_watertight(rule):
 # ----------------------------------------------------------------------------
 # A scene of 10 muscles, >= 20,000 vertices
 # ----------------------------------------------------------------------------
-SCENE_HEAD = """
-skeleton:
-  bones: [humerus, forearm]
-  joints:
-    - {name: elbow, type: revolute, parent: humerus, child: forearm,
-       origin: {xyz: [0, 0, -0.3]}, axis: [0, 1, 0]}
-muscles:
-"""
-MUSCLE = """
-  - name: m{i}
-    nodes:
-      - {{position: [{x:.4f}, {y:.4f}, -0.05], bone: humerus}}
-      - {{position: [{x:.4f}, {y:.4f}, -0.12], bone: humerus}}
-      - {{position: [{x:.4f}, {y:.4f}, -0.20], bone: humerus}}
-      - {{position: [{x:.4f}, {y:.4f}, -0.27], bones: {{humerus: 0.7, forearm: 0.3}}}}
-      - {{position: [{x:.4f}, {y:.4f}, -0.33], bones: {{humerus: 0.3, forearm: 0.7}}}}
-      - {{position: [{x:.4f}, {y:.4f}, -0.40], bone: forearm}}
-      - {{position: [{x:.4f}, {y:.4f}, -0.48], bone: forearm}}
-      - {{position: [{x:.4f}, {y:.4f}, -0.55], bone: forearm}}
-    segments: [{{tendon: true}}, {{}}, {{}}, {{}}, {{}}, {{}}, {{tendon: true}}]
-    mesh: {{profile: {profile}, belly_radius: 0.012, tendon_radius: 0.003, rings: {rings},
-            sides: {sides}}}
-"""
-
-
 def scene_text(n_muscles, rings=24, sides=16):
-    text = SCENE_HEAD
-    for i in range(n_muscles):
-        a = 2 * math.pi * i / n_muscles
-        text += MUSCLE.format(i=i, x=0.04 * math.cos(a), y=0.04 * math.sin(a), rings=rings,
-                              sides=sides, profile="fusiform" if i % 2 == 0 else "cylinder")
-    return text
+    return synthetic_scene_text(n_muscles, rings, sides, profiles=("fusiform", "cylinder"))
 
 
 def scene_and_meshes(n_muscles, rings=24, sides=16, spline="area"):
@@ -490,7 +461,7 @@ def ref_deform(mm_inputs, x_post, f_post, e, rule, kind):
     """Per-vertex loops: bind at rest, interpolate, scale; exact rule by secant on a
     loop-computed volume."""
     rest_x, rest_f, meshes, adr, num, tendon = mm_inputs
-    out, vols = [], []
+    out = []
     for (v, t), a, n in zip(meshes, adr, num):
         xr, fr = rest_x[a:a + n], rest_f[a:a + n]
         xp, fp = x_post[a:a + n], f_post[a:a + n]

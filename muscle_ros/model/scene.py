@@ -336,13 +336,13 @@ class Scene:
             n_steps = max(target - st.steps, 0)
             st.steps = target
         total_it, res = 0, np.zeros(len(lm.adr))
-        pred0 = st.pred
+        pred0 = p_before = st.pred
         for k in range(1, n_steps + 1):
             p = pred0 + (pred - pred0) * (k / n_steps)
             x_prev = st.x
             # non-dynamic nodes follow their behaviour; their velocity is kept so a
             # node switched to dynamic carries on smoothly
-            vfix = (p - np.where(st.dynamic[:, None], x_prev, st.pred if k == 1 else p_prev)) / h
+            vfix = (p - p_before) / h
             d = x_prev[1:] - x_prev[:-1]
             ln = np.sqrt(np.einsum("ij,ij->i", d, d) + al.SEG_EPS ** 2)
             inertia = al.Inertia(h, x_prev + h * st.v, x_prev, d / ln[:, None])
@@ -352,7 +352,7 @@ class Scene:
             st.v = np.where(st.dynamic[:, None], (x - x_prev) / h, vfix)
             st.x = x
             total_it += it
-            p_prev = p
+            p_before = p
         if n_steps == 0:
             st.x = np.where(st.dynamic[:, None], st.x, pred)
         st.pred = pred

@@ -61,17 +61,66 @@ def _stamp_of(data: bytes) -> tuple[int, int]:
     return struct.unpack_from("<iI", data, 4)
 
 
+class CompletionProbe:
+    """Subscribes raw to the node's outputs and tells when the outputs of one input
+    stamp are all in: every muscle's Marker (if ``markers``) and the diagnostics."""
+
+    def __init__(self, probe_node, n_muscles: int, markers: bool):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from visualization_msgs.msg import Marker
+        self.n_muscles, self.markers = n_muscles, markers
+        self.lock = threading.Condition()
+        self.pending = {}     # stamp -> [markers seen, diagnostics seen]
+        self.done = {}        # stamp -> perf_counter_ns when complete
+        self.counts = {"diag": 0, "markers": 0}
+        reliable = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+        if markers:
+            probe_node.create_subscription(Marker, "muscle_markers", self._on_marker, reliable,
+                                           raw=True)
+        probe_node.create_subscription(DiagnosticArray, "muscle_diagnostics", self._on_diag,
+                                       reliable, raw=True)
+
+    def expect(self, stamp) -> None:
+        with self.lock:
+            self.pending[stamp] = [0, False]
+
+    def wait(self, stamp, timeout: float) -> bool:
+        with self.lock:
+            return self.lock.wait_for(lambda: stamp in self.done, timeout=timeout)
+
+    def _complete(self, stamp):
+        got = self.pending.get(stamp)
+        if got and got[1] and (got[0] >= self.n_muscles or not self.markers):
+            self.done[stamp] = time.perf_counter_ns()
+            self.lock.notify_all()
+
+    def _on_marker(self, data):
+        stamp = _stamp_of(data)
+        with self.lock:
+            self.counts["markers"] += 1
+            if stamp in self.pending:
+                self.pending[stamp][0] += 1
+                self._complete(stamp)
+
+    def _on_diag(self, data):
+        stamp = _stamp_of(data)
+        with self.lock:
+            self.counts["diag"] += 1
+            if stamp in self.pending:
+                self.pending[stamp][1] = True
+                self._complete(stamp)
+
+
 def _measure(scene_file, scene_yaml, markers: bool, updates: int, warmup: int,
              flood_sec: float, domain_id: int) -> dict:
     import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
-    from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from rclpy.qos import qos_profile_sensor_data
     from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import JointState
-    from visualization_msgs.msg import Marker
 
     from .demo import demo_motion
     from .node import MuscleNode
@@ -90,37 +139,7 @@ def _measure(scene_file, scene_yaml, markers: bool, updates: int, warmup: int,
     motion = demo_motion(names)
     pub = probe.create_publisher(JointState, "joint_states", qos_profile_sensor_data)
 
-    lock = threading.Condition()
-    pending = {}          # stamp -> [markers seen, diagnostics seen]
-    done = {}             # stamp -> perf_counter_ns when complete
-    counts = {"diag": 0, "markers": 0}
-
-    def complete(stamp):
-        got = pending.get(stamp)
-        if got and got[1] and (got[0] >= n_muscles or not markers):
-            done[stamp] = time.perf_counter_ns()
-            lock.notify_all()
-
-    def on_marker(data):
-        stamp = _stamp_of(data)
-        with lock:
-            counts["markers"] += 1
-            if stamp in pending:
-                pending[stamp][0] += 1
-                complete(stamp)
-
-    def on_diag(data):
-        stamp = _stamp_of(data)
-        with lock:
-            counts["diag"] += 1
-            if stamp in pending:
-                pending[stamp][1] = True
-                complete(stamp)
-
-    reliable = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
-    if markers:
-        probe.create_subscription(Marker, "muscle_markers", on_marker, reliable, raw=True)
-    probe.create_subscription(DiagnosticArray, "muscle_diagnostics", on_diag, reliable, raw=True)
+    watch = CompletionProbe(probe, n_muscles, markers)
 
     ex_node, ex_probe = SingleThreadedExecutor(context=ctx), SingleThreadedExecutor(context=ctx)
     ex_node.add_node(node)
@@ -152,20 +171,17 @@ def _measure(scene_file, scene_yaml, markers: bool, updates: int, warmup: int,
         for i in range(total):
             msg = msg_at(i)
             stamp = (1000 + i, 0)
-            with lock:
-                pending[stamp] = [0, False]
+            watch.expect(stamp)
             if i == warmup:
                 t_begin = time.perf_counter_ns()
             t0 = time.perf_counter_ns()
             pub.publish(msg)
-            with lock:
-                ok = lock.wait_for(lambda s=stamp: s in done, timeout=2.0)
+            ok = watch.wait(stamp, 2.0)
             while not ok:                 # best effort: a message lost in discovery
                 pub.publish(msg)
-                with lock:
-                    ok = lock.wait_for(lambda s=stamp: s in done, timeout=2.0)
+                ok = watch.wait(stamp, 2.0)
             if i >= warmup:
-                lat.append((done[stamp] - t0) * 1e-6)
+                lat.append((watch.done[stamp] - t0) * 1e-6)
         t_end = time.perf_counter_ns()
         lat = np.array(lat)
         out.update(closed_loop_rate=updates / ((t_end - t_begin) * 1e-9),

@@ -12,7 +12,6 @@ import argparse
 import os
 import random
 import signal
-import struct
 import subprocess
 import sys
 import threading
@@ -28,15 +27,14 @@ def measure(scene_file: str, markers: bool, updates: int = 300, warmup: int = 30
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
-    from visualization_msgs.msg import Marker
 
     from ..model import Scene
     from .demo import demo_motion
+    from .node_bench import CompletionProbe
 
     scene_file = os.path.abspath(scene_file)
     child = subprocess.Popen([sys.executable, "-m", "muscle_ros.ros.node", "--ros-args",
@@ -48,33 +46,7 @@ def measure(scene_file: str, markers: bool, updates: int = 300, warmup: int = 30
     rclpy.init(context=ctx, domain_id=domain_id)
     probe = rclpy.create_node("two_process_probe", context=ctx)
     pub = probe.create_publisher(JointState, "joint_states", qos_profile_sensor_data)
-    lock = threading.Condition()
-    pending, done = {}, {}
-
-    def complete(stamp):
-        got = pending.get(stamp)
-        if got and got[1] and (got[0] >= n_muscles or not markers):
-            done[stamp] = time.perf_counter()
-            lock.notify_all()
-
-    def on_marker(data):
-        stamp = struct.unpack_from("<iI", data, 4)
-        with lock:
-            if stamp in pending:
-                pending[stamp][0] += 1
-                complete(stamp)
-
-    def on_diag(data):
-        stamp = struct.unpack_from("<iI", data, 4)
-        with lock:
-            if stamp in pending:
-                pending[stamp][1] = True
-                complete(stamp)
-
-    reliable = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
-    if markers:
-        probe.create_subscription(Marker, "muscle_markers", on_marker, reliable, raw=True)
-    probe.create_subscription(DiagnosticArray, "muscle_diagnostics", on_diag, reliable, raw=True)
+    watch = CompletionProbe(probe, n_muscles, markers)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(probe)
     spin = threading.Thread(target=ex.spin, daemon=True)
@@ -98,19 +70,17 @@ def measure(scene_file: str, markers: bool, updates: int = 300, warmup: int = 30
             q[0] += 1e-9 * i                  # never an identical posture
             msg.position = q.tolist()
             stamp = (1000 + i, 0)
-            with lock:
-                pending[stamp] = [0, False]
+            watch.expect(stamp)
             if i == warmup:
                 t_begin = time.perf_counter()
-            t0 = time.perf_counter()
+            t0 = time.perf_counter_ns()
             pub.publish(msg)
-            with lock:
-                ok = lock.wait_for(lambda s=stamp: s in done, timeout=timeout)
+            ok = watch.wait(stamp, timeout)
             if not ok:
                 lost += 1
                 continue
             if i >= warmup:
-                lat.append((done[stamp] - t0) * 1e3)
+                lat.append((watch.done[stamp] - t0) * 1e-6)
         t_end = time.perf_counter()
         lat = np.array(lat)
         out.update(rate=len(lat) / (t_end - t_begin), median_ms=float(np.median(lat)),
