@@ -31,6 +31,45 @@ REST_TOLERANCE = 1e-10
 MAX_COORDINATE = 1e6        # m: a posture that puts a node farther away is rejected
 
 
+SOLVER_MODES = ("quasi_static", "dynamic")
+
+
+@dataclass(frozen=True)
+class Options:
+    """Run-time options of an update.
+
+    mode : ``quasi_static`` (equilibrium per posture) or ``dynamic`` (inertia carried)
+    tolerance : float          largest net force / pretension at convergence (> 0)
+    max_iterations : int       Newton iterations per solve (>= 1)
+    time_step : float          s, internal step of the dynamic mode (> 0)
+    max_gap : float            s, longest time gap integrated (longer: clamped)
+    volume_rule : str          ``volume`` (1/sqrt e), ``paper`` (sqrt e) or ``exact``
+    strain_colors : bool       per-vertex strain colours in the results
+    """
+
+    mode: str = "quasi_static"
+    tolerance: float = 1e-4
+    max_iterations: int = 60
+    time_step: float = 0.002
+    max_gap: float = 0.1
+    volume_rule: str = "volume"
+    strain_colors: bool = False
+
+    def validate(self):
+        """Raise ``ValueError`` naming the first option out of range."""
+        if self.mode not in SOLVER_MODES:
+            raise ValueError(f"mode must be one of {SOLVER_MODES}, got {self.mode!r}")
+        for name in ("tolerance", "time_step", "max_gap"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive finite number, got {v!r}")
+        if not (isinstance(self.max_iterations, int) and self.max_iterations >= 1):
+            raise ValueError(f"max_iterations must be an integer >= 1, got {self.max_iterations!r}")
+        if self.volume_rule not in meshmod.RULES:
+            raise ValueError(f"volume_rule must be one of {meshmod.RULES}, "
+                             f"got {self.volume_rule!r}")
+
+
 @dataclass
 class MuscleResult:
     """One muscle after an update.
@@ -55,6 +94,7 @@ class MuscleResult:
     volume: float | None = None
     rest_volume: float | None = None
     colors: np.ndarray | None = None
+    frames: np.ndarray | None = None     # (n, 3, 3) node frames (columns X, Y, Z), with meshes
 
     @property
     def length_ratio(self) -> float:
@@ -75,6 +115,8 @@ class UpdateResult:
     recomputed: bool = True      # False: identical posture, previous result returned
     posture_rejected: bool = False  # the posture gave non-finite or absurd numbers: the
                                     # state was rolled back and the last result returned
+    bones: np.ndarray | None = None  # (B, 4, 4) bone transforms of this posture (root frame)
+    bone_names: list = field(default_factory=list)
 
     def __getitem__(self, name) -> MuscleResult:
         return self.muscles[name]
@@ -141,6 +183,7 @@ class Scene:
         self.lines = al.compile_lines(spec.muscles, self.skeleton.bone_index, bone_rest,
                                       self.solver.gravity, spec.fields)
         self._rest_bones = bone_rest
+        self._bones = bone_rest
         self._relax_rest()
         self._volume_rule = "volume"
         self._strain_colors = False
@@ -218,6 +261,35 @@ class Scene:
         self.joints = JointPositions(self.skeleton)
         self._relax_rest()
 
+    # -- options and joints (the public way to change what an update does) ------
+    @property
+    def options(self) -> "Options":
+        """The run-time options of updates (a frozen :class:`Options`)."""
+        sv = self.solver
+        return Options(sv.mode, sv.tolerance, sv.max_iterations, sv.time_step, sv.max_gap,
+                       self._volume_rule, self._strain_colors)
+
+    def set_options(self, **changes) -> "Options":
+        """Change run-time options by name (see :class:`Options`); validated, and the
+        next posture is recomputed with them. Raises ``ValueError`` with the reason."""
+        new = replace(self.options, **changes)
+        new.validate()
+        sv = self.solver
+        sv.mode, sv.tolerance, sv.max_iterations = new.mode, new.tolerance, new.max_iterations
+        sv.time_step, sv.max_gap = new.time_step, new.max_gap
+        self._volume_rule, self._strain_colors = new.volume_rule, new.strain_colors
+        self.state.q_last = None
+        return new
+
+    def joint_positions(self) -> dict:
+        """{joint: value} of every input joint, as the next update starts from."""
+        return dict(zip(self.joints.names, self.joints.values.tolist()))
+
+    def set_joints(self, positions: dict):
+        """Set joint values without updating (e.g. carried over to a reloaded scene)."""
+        self.joints.set(positions)
+        self.state.q_last = None
+
     # -- run-time switches ---------------------------------------------------
     def set_dynamic(self, muscle: str, node: int, dynamic: bool):
         """Switch one node between simulated and predefined behaviour. A node switched
@@ -251,6 +323,7 @@ class Scene:
             return replace(st.last, t=t, unknown_joints=unknown, rejected_joints=rejected,
                            recomputed=False)
         bones = self.skeleton.forward(q)
+        self._bones = bones
         pred = al.predicted_positions(self.lines, bones)
         if not (np.isfinite(pred).all() and np.abs(pred).max(initial=0.0) < MAX_COORDINATE):
             return self._roll_back(snapshot, t, unknown, rejected)
@@ -393,9 +466,11 @@ class Scene:
                 if mm.closed[m]:
                     r.volume, r.rest_volume = float(vols[m]), float(mm.rest_volume[m])
                 r.colors = None if cols is None else cols[sl]
+            for name, a, n in zip(lm.muscle_names, self._adr, self._num):
+                out[name].frames = frames[a:a + n]
         self._finite = finite
         return UpdateResult(out, t, int(iters), float(res.max(initial=0.0)), unknown, rejected,
-                            reset)
+                            reset, bones=self._bones, bone_names=list(self.skeleton.bone_names))
 
 
 def bundled_scene_path(name: str = "arm.yaml") -> str:
