@@ -261,6 +261,15 @@ class Scene:
         self.joints = JointPositions(self.skeleton)
         self._relax_rest()
 
+    @property
+    def model(self):
+        """The compiled, immutable pieces: ``skeleton``, ``lines``, ``frames``, ``meshes``,
+        ``rest_bones`` (B, 4, 4), ``rest_nodes`` (N, 3), ``spec``."""
+        from types import SimpleNamespace
+        return SimpleNamespace(skeleton=self.skeleton, lines=self.lines, frames=self.frame_model,
+                               meshes=self.mesh_model, rest_bones=self._rest_bones,
+                               rest_nodes=self.rest_nodes, spec=self.spec)
+
     # -- options and joints (the public way to change what an update does) ------
     @property
     def options(self) -> "Options":
