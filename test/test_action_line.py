@@ -179,9 +179,9 @@ def test_set_dynamic_quasi_static_follow_then_continue_and_relax():
         # the free neighbours relax around it: midpoints of their fixed neighbours
         np.testing.assert_allclose(x[1], 0.5 * (x[0] + x[2]), atol=1e-7)
         np.testing.assert_allclose(x[3], 0.5 * (x[2] + x[4]), atol=1e-7)
-    before = scene.state.x.copy()
+    before = scene.data.x.copy()
     scene.set_dynamic("m", 2, True)
-    np.testing.assert_allclose(scene.state.x, before, atol=1e-9)       # switching moves nothing
+    np.testing.assert_allclose(scene.data.x, before, atol=1e-9)       # switching moves nothing
     r = scene.update({"l": -0.01})                                     # same posture, recomputed
     assert r.recomputed
     ref = free.update({"l": -0.01})
@@ -191,7 +191,7 @@ def test_set_dynamic_quasi_static_follow_then_continue_and_relax():
 
 def test_set_dynamic_dynamic_mode_no_jump_then_relaxes():
     scene = _five_node("dynamic", damping=0.05)
-    h = scene.solver.time_step
+    h = scene.options.time_step
     scene.set_dynamic("m", 2, False)
 
     def lift(t):
@@ -201,11 +201,11 @@ def test_set_dynamic_dynamic_mode_no_jump_then_relaxes():
     for i in range(101):
         x = scene.update({"l": lift(i * h)}, t=i * h)["m"].nodes
         np.testing.assert_allclose(x[2], [0.1, lift(i * h), 0.0], atol=1e-12)
-    before = scene.state.x.copy()
+    before = scene.data.x.copy()
     v_bone = (lift(i * h) - lift((i - 1) * h)) / h
-    assert abs(scene.state.v[2, 1] - v_bone) < 1e-9 * max(1.0, abs(v_bone))  # velocity kept
+    assert abs(scene.data.v[2, 1] - v_bone) < 1e-9 * max(1.0, abs(v_bone))  # velocity kept
     scene.set_dynamic("m", 2, True)
-    np.testing.assert_allclose(scene.state.x, before, atol=1e-9)        # no jump on switching
+    np.testing.assert_allclose(scene.data.x, before, atol=1e-9)        # no jump on switching
     offset = abs(before[2, 1])
     assert offset > 5e-3
     x1 = scene.update({"l": lift((i + 1) * h)}, t=(i + 1) * h)["m"].nodes
@@ -239,7 +239,7 @@ def test_tendons_keep_length_belly_takes_up_shortening(ratio):
     for s in np.linspace(0.0, -0.06, 7)[1:]:
         r = scene.update({"s": s})
         m = r["m"]
-        assert r.residual < scene.solver.tolerance
+        assert r.residual < scene.options.tolerance
         np.testing.assert_allclose(m.elongation[tendon], 1.0, atol=1e-3)
         # the belly takes up the whole change, uniformly
         expect = (bel.sum() * seg0 + s) / (bel.sum() * seg0)
@@ -290,12 +290,15 @@ def test_taut_line_under_shortening_to_60_percent(gravity, in_one_message):
                        skeleton=DIAG_SKELETON)
     # disturb the inner nodes sideways first: the line must come back taut, not just stay so
     rng = np.random.default_rng(7)
-    scene.state.x[1:-1] += rng.normal(scale=0.005, size=(8, 3))
+    x = scene.data.x.copy()
+    x[1:-1] += rng.normal(scale=0.005, size=(8, 3))
+    scene.data.x = x
+    scene.data.invalidate()
     steps = [0.4] if in_one_message else np.linspace(0.05, 0.4, 8)
     for frac in steps:
         r = scene.update({"s": -frac * length})
         x = r["m"].nodes
-        assert r.residual < scene.solver.tolerance
+        assert r.residual < scene.options.tolerance
         assert np.linalg.norm(x[-1] - x[0]) == pytest.approx((1 - frac) * length, abs=1e-12)
         _check_taut(x, length, gravity)
     if not gravity:                        # uniform belly: it shortens uniformly
@@ -370,12 +373,12 @@ def _nonlinear_scene(**solver):
 
 def _cold_iterations(scene):
     """Relaxation of the current posture started from the predefined positions."""
-    lm = scene.lines
-    bones = scene.skeleton.forward(scene.joints.values)
+    lm = scene.model.lines
+    bones = scene.model.skeleton.forward(scene.data.q)
     pred = al.predicted_positions(lm, bones)
     pose = fieldmod.pose_fields(lm.fields, bones)
-    x, it, res = al.minimise(lm, pred.copy(), scene.state.dynamic, pred, pose,
-                             scene.solver.tolerance, scene.solver.max_iterations)
+    x, it, res = al.minimise(lm, pred.copy(), scene.data.dynamic, pred, pose,
+                             scene.options.tolerance, scene.options.max_iterations)
     return it, x, res
 
 
@@ -384,14 +387,14 @@ def test_quasi_static_converges_and_reports_iterations():
     for q in (0.3, 0.8, -0.5):
         r = scene.update({"r": q})
         assert r.recomputed
-        assert 1 <= r.iterations <= scene.solver.max_iterations
+        assert 1 <= r.iterations <= scene.options.max_iterations
         assert r["m"].iterations == r.iterations
-        assert r.residual < scene.solver.tolerance
+        assert r.residual < scene.options.tolerance
         assert r["m"].residual == pytest.approx(r.residual)
     again = scene.update({"r": -0.5})                    # identical posture: nothing to do
     assert not again.recomputed
     np.testing.assert_array_equal(again["m"].nodes, r["m"].nodes)
-    scene.solver.tolerance = 1e-9                        # run-time change of the tolerance
+    scene.set_options(tolerance=1e-9)                        # run-time change of the tolerance
     r = scene.update({"r": -0.45})
     assert r.residual < 1e-9
 
@@ -402,7 +405,7 @@ def test_warm_start_needs_fewer_iterations_than_cold_relaxation():
     warm = scene.update({"r": 0.3001})
     cold, x_cold, res = _cold_iterations(scene)
     fresh = _nonlinear_scene().update({"r": 0.3001})     # a fresh scene jumping there
-    assert warm.residual < scene.solver.tolerance and res.max() < scene.solver.tolerance
+    assert warm.residual < scene.options.tolerance and res.max() < scene.options.tolerance
     np.testing.assert_allclose(warm["m"].nodes, x_cold, atol=1e-6)   # the same equilibrium
     assert warm.iterations < cold / 2, (warm.iterations, cold)
     assert warm.iterations < fresh.iterations / 2, (warm.iterations, fresh.iterations)
@@ -432,7 +435,7 @@ SAMPLING_BOUND = 1e-3
 def test_dynamic_same_motion_at_30hz_and_1khz_ends_in_the_same_state():
     a, ra = _run_sine(30.0)
     b, rb = _run_sine(1000.0)
-    assert a.state.steps == b.state.steps == 500          # the same internal clock
+    assert a.data.steps == b.data.steps == 500          # the same internal clock
     diff = np.linalg.norm(ra["m"].nodes - rb["m"].nodes, axis=1).max()
     assert diff < SAMPLING_BOUND, diff
     assert np.isfinite(ra["m"].nodes).all() and np.isfinite(rb["m"].nodes).all()
@@ -442,12 +445,12 @@ def test_dynamic_same_motion_at_30hz_and_1khz_ends_in_the_same_state():
 @pytest.mark.parametrize("t0", [0.0, 3.7])
 def test_dynamic_long_gap_is_clamped_to_max_gap(t0):
     a, b = _dyn_scene(), _dyn_scene()
-    max_gap = a.solver.max_gap
+    max_gap = a.options.max_gap
     a.update({"r": 0.0}, t=t0)
     b.update({"r": 0.0}, t=t0)
     ra = a.update({"r": 0.5}, t=t0 + 10.0)
     rb = b.update({"r": 0.5}, t=t0 + max_gap)
-    assert a.state.steps == b.state.steps == round(max_gap / a.solver.time_step)
+    assert a.data.steps == b.data.steps == round(max_gap / a.options.time_step)
     np.testing.assert_allclose(ra["m"].nodes, rb["m"].nodes, atol=1e-12)
     # and the clocks carry on in step
     ra = a.update({"r": 0.5}, t=t0 + 10.05)
@@ -462,9 +465,9 @@ def test_dynamic_time_going_backwards_resets():
         assert not r.reset
     r = scene.update({"r": 0.1}, t=0.05)
     assert r.reset
-    assert np.isfinite(r["m"].nodes).all() and np.isfinite(scene.state.v).all()
-    assert np.abs(scene.state.v).max() == 0.0
-    assert r.residual < scene.solver.tolerance          # restarted from an equilibrium
+    assert np.isfinite(r["m"].nodes).all() and np.isfinite(scene.data.v).all()
+    assert np.abs(scene.data.v).max() == 0.0
+    assert r.residual < scene.options.tolerance          # restarted from an equilibrium
     r = scene.update({"r": 0.1}, t=0.06)
     assert not r.reset and np.isfinite(r["m"].nodes).all()
 
@@ -486,9 +489,9 @@ def test_undamped_5hz_mode_keeps_most_of_its_amplitude_after_one_period():
                          "belly": {"stiffness": ea, "damping": 0.0}}])
     amp = 0.01
     scene.update({"l": amp})                        # hold it displaced sideways, at rest
-    scene.solver.mode = "dynamic"
+    scene.set_options(mode="dynamic")
     scene.set_dynamic("m", 1, True)                 # ... and release it
-    h = scene.solver.time_step
+    h = scene.options.time_step
     assert h == 0.002                               # the default internal step
     y = [scene.update({"l": amp}, t=0.0)["m"].nodes[1, 1]]
     for i in range(1, 301):
@@ -534,7 +537,7 @@ def _spring_energy(scene, x):
 
 
 def _mechanical_energy(scene, g):
-    x, v, dyn = scene.state.x, scene.state.v, scene.state.dynamic
+    x, v, dyn = scene.data.x, scene.data.v, scene.data.dynamic
     mass = np.array([spec.node_mass for spec in scene.spec.muscles
                      for _ in spec.nodes])
     kinetic = 0.5 * np.sum(mass[dyn] * np.einsum("ij,ij->i", v[dyn], v[dyn]))
@@ -548,12 +551,15 @@ def _released(segs, gravity, disturbance, steps=1000, tolerance=None):
     scene = scene_from([straight(10, segments=segs)], solver)
     g = G if gravity else np.zeros(3)
     scene.update({"s": -0.05})
-    scene.solver.mode = "dynamic"
+    scene.set_options(mode="dynamic")
     if tolerance is not None:
-        scene.solver.tolerance = tolerance
-    h = scene.solver.time_step
+        scene.set_options(tolerance=tolerance)
+    h = scene.options.time_step
     scene.update({"s": -0.05}, t=0.0)
-    scene.state.x[1:-1] += disturbance
+    x = scene.data.x.copy()
+    x[1:-1] += disturbance
+    scene.data.x = x
+    scene.data.invalidate()
     energy = [_mechanical_energy(scene, g)]
     for i in range(1, steps + 1):
         r = scene.update({"s": -0.05}, t=i * h)

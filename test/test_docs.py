@@ -17,5 +17,5 @@ def test_scene_format_example_loads_and_moves():
                                  "shoulder_rotation", "elbow_flexion"]
     rest = scene.update({})["brachialis"].length
     flexed = scene.update({"elbow_flexion": 1.0})
-    assert flexed.residual <= scene.solver.tolerance
+    assert flexed.residual <= scene.options.tolerance
     assert flexed["brachialis"].length < rest      # brachialis shortens in flexion

@@ -64,15 +64,15 @@ muscles:
 
 def scene_frames(text, method="reflection"):
     scene = Scene.from_yaml(text)
-    fm = compile_frames(scene.lines, scene.rest_nodes, scene._rest_bones, method)
+    fm = compile_frames(scene.model.lines, scene.model.rest_nodes, scene.model.rest_bones, method)
     return scene, fm
 
 
 def pose(scene, fm, joints, **kw):
     """(nodes, bones, frames) after an update."""
     scene.update(joints)
-    bones = scene.skeleton.forward(scene.joints.values)
-    x = scene.state.x.copy()
+    bones = scene.model.skeleton.forward(scene.data.q)
+    x = scene.data.x.copy()
     return x, bones, node_frames(fm, x, bones, **kw)
 
 
@@ -329,8 +329,8 @@ def test_twist_through_180_with_reference_does_not_flip():
     ref, prev, worst = None, None, 0.0
     for q in values:
         scene.update({"twist": q})
-        bones = scene.skeleton.forward(scene.joints.values)
-        f, ref = node_frames(fm, scene.state.x, bones, twist_ref=ref, return_twist=True)
+        bones = scene.model.skeleton.forward(scene.data.q)
+        f, ref = node_frames(fm, scene.data.x, bones, twist_ref=ref, return_twist=True)
         if prev is not None:
             worst = max(worst, float(frame_angle(prev, f).max()))
         prev = f
@@ -344,7 +344,7 @@ def test_twist_through_180_with_state():
     state, prev, worst = FrameState(), None, 0.0
     for q in np.radians(np.arange(0.0, 361.0, 3.0)):
         scene.update({"twist": q})
-        f = node_frames(fm, scene.state.x, scene.skeleton.forward(scene.joints.values),
+        f = node_frames(fm, scene.data.x, scene.model.skeleton.forward(scene.data.q),
                         state=state)
         if prev is not None:
             worst = max(worst, float(frame_angle(prev, f).max()))

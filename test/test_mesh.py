@@ -203,8 +203,8 @@ muscles:
       - {position: [0, 0, 0.2], bone: a}
     mesh: {file: m.ply}
 """, base_dir=str(tmp_path))
-    fm = compile_frames(scene.lines, scene.rest_nodes, scene._rest_bones)
-    mm = M.compile_meshes(scene.lines, scene.rest_nodes, fm.rest_frames,
+    fm = compile_frames(scene.model.lines, scene.model.rest_nodes, scene.model.rest_bones)
+    mm = M.compile_meshes(scene.model.lines, scene.model.rest_nodes, fm.rest_frames,
                           [s.mesh for s in scene.spec.muscles])
     assert mm.closed[0] and mm.n_vertices == m.mm.n_vertices
 
@@ -216,8 +216,8 @@ muscles:
 @pytest.mark.parametrize("spline", M.SPLINES)
 def test_rest_posture_reproduces_rest_mesh(rule, spline):
     scene, fm, mm = scene_and_meshes(3, spline=spline)
-    f = node_frames(fm, scene.rest_nodes, scene._rest_bones)
-    out = M.deform_meshes(mm, scene.rest_nodes, f, np.ones(len(scene.rest_nodes) - 1), rule)
+    f = node_frames(fm, scene.model.rest_nodes, scene.model.rest_bones)
+    out = M.deform_meshes(mm, scene.model.rest_nodes, f, np.ones(len(scene.model.rest_nodes) - 1), rule)
     np.testing.assert_allclose(out, mm.rest_vertices, rtol=0, atol=1e-12)
 
 
@@ -244,9 +244,9 @@ def test_binding_weights_and_planes():
 def test_rigid_motion_moves_mesh_rigidly():
     scene, fm, mm = scene_and_meshes(2)
     scene.update({"elbow": 1.3})
-    bones = scene.skeleton.forward(scene.joints.values)
-    x = scene.state.x.copy()
-    e = np.linalg.norm(np.diff(x, axis=0), axis=1) / scene.rest_segment_length
+    bones = scene.model.skeleton.forward(scene.data.q)
+    x = scene.data.x.copy()
+    e = np.linalg.norm(np.diff(x, axis=0), axis=1) / scene.model.rest_segment_length
     G = axis_angle_matrix(np.array([0.0, 0.6, 0.8]), 2.4)
     t = np.array([1.0, -2.0, 0.5])
     g_bones = bones.copy()
@@ -390,8 +390,8 @@ def scene_and_meshes(n_muscles, rings=24, sides=16, spline="area"):
     """A two-bone elbow scene of ``n_muscles`` 8-node muscles around the arm (tendons at
     both ends, fusiform and cylinder alternating), its frames and meshes."""
     scene = Scene.from_yaml(scene_text(n_muscles, rings, sides))
-    fm = compile_frames(scene.lines, scene.rest_nodes, scene._rest_bones)
-    mm = M.compile_meshes(scene.lines, scene.rest_nodes, fm.rest_frames,
+    fm = compile_frames(scene.model.lines, scene.model.rest_nodes, scene.model.rest_bones)
+    mm = M.compile_meshes(scene.model.lines, scene.model.rest_nodes, fm.rest_frames,
                           [s.mesh for s in scene.spec.muscles], spline)
     return scene, fm, mm
 
@@ -402,9 +402,9 @@ def test_ten_muscles_twenty_thousand_vertices():
     assert len(mm.vert_adr) == 10 and mm.closed.all()
     for q in (0.0, 0.8, 1.6):
         scene.update({"elbow": q})
-        bones = scene.skeleton.forward(scene.joints.values)
-        x = scene.state.x
-        e = np.linalg.norm(np.diff(x, axis=0), axis=1) / scene.rest_segment_length
+        bones = scene.model.skeleton.forward(scene.data.q)
+        x = scene.data.x
+        e = np.linalg.norm(np.diff(x, axis=0), axis=1) / scene.model.rest_segment_length
         f = node_frames(fm, x, bones)
         for rule in M.RULES:
             v = M.deform_meshes(mm, x, f, e, rule)

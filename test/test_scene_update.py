@@ -24,13 +24,13 @@ SCENE = textwrap.dedent("""
 def test_an_absurd_posture_is_rolled_back_and_nothing_non_finite_escapes():
     scene = Scene.from_yaml(SCENE)
     good = scene.update({"slide": 0.01})
-    before = scene.state.x.copy()
+    before = scene.data.x.copy()
     bad = scene.update({"slide": 1e300})
     assert bad.posture_rejected and not bad.recomputed
-    np.testing.assert_array_equal(scene.state.x, before)
+    np.testing.assert_array_equal(scene.data.x, before)
     np.testing.assert_array_equal(bad["m"].nodes, good["m"].nodes)
     assert np.isfinite(bad["m"].vertices).all()
-    assert scene.joints.values[0] == 0.01                  # the joint kept its last value
+    assert scene.data.q[0] == 0.01                  # the joint kept its last value
     again = scene.update({"slide": -0.02})
     assert not again.posture_rejected
     assert again["m"].length < good["m"].length
@@ -54,7 +54,7 @@ def test_volume_rules_and_strain_colours():
     assert abs(r["m"].volume / r["m"].rest_volume - 1) < 1e-3
     scene.strain_colors = True
     scene.volume_rule = "paper"
-    scene.state.q_last = None
+    scene.data.invalidate()
     r = scene.update({"slide": -0.04})
     assert r["m"].colors.shape == (len(r["m"].vertices), 4)
     assert r["m"].volume / r["m"].rest_volume < 0.7         # the scanned sqrt(e) rule loses it
@@ -63,15 +63,15 @@ def test_volume_rules_and_strain_colours():
 def test_changing_the_internal_step_counts_steps_from_now():
     """A live change of time_step must not re-integrate the whole run at the new step."""
     scene = Scene.from_yaml(SCENE)
-    scene.solver.mode = "dynamic"
+    scene.set_options(mode="dynamic")
     t = 0.0
     for i in range(150):                                    # 3 s at 50 Hz
         t = 0.02 * i
         scene.update({"slide": 0.01 * np.sin(t)}, t=t)
-    scene.solver.time_step = 1e-4
+    scene.set_options(time_step=1e-4)
     scene.update({"slide": 0.0}, t=t + 0.02)
-    assert scene.state.steps <= round(0.02 / 1e-4) + 1
-    assert np.isfinite(scene.state.x).all()
+    assert scene.data.steps <= round(0.02 / 1e-4) + 1
+    assert np.isfinite(scene.data.x).all()
 
 
 def test_volume_rule_is_checked_and_clears_the_cache():

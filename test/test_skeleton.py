@@ -8,7 +8,7 @@ import pytest
 
 from muscle_ros.io.urdf import skeleton_from_urdf
 from muscle_ros.model.scene_file import load_scene_text
-from muscle_ros.model.skeleton import JointPositions, Skeleton
+from muscle_ros.model.skeleton import Skeleton
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -62,9 +62,8 @@ def arm_skeleton():
 
 
 def fk(sk, **q):
-    jp = JointPositions(sk)
-    jp.set(q)
-    T = sk.forward(jp.values)
+    values, _, _ = sk.apply_positions(sk.rest, q)
+    T = sk.forward(values)
     return {b: T[i] for i, b in enumerate(sk.bone_names)}
 
 
@@ -126,14 +125,24 @@ def test_rpy_is_fixed_axis_roll_pitch_yaw():
 
 def test_missing_joints_keep_their_last_value_and_unknown_are_ignored():
     sk = arm_skeleton()
-    jp = JointPositions(sk)
-    assert jp.set({"elbow": 1.0}) == ([], [])
-    unknown, bad = jp.set({"sh_flex": 0.5, "nonsense": 3.0})
+    q0 = sk.rest.copy()
+    q, unknown, bad = sk.apply_positions(q0, {"elbow": 1.0})
+    assert (unknown, bad) == ([], [])
+    q, unknown, bad = sk.apply_positions(q, {"sh_flex": 0.5, "nonsense": 3.0})
     assert unknown == ["nonsense"] and bad == []
-    unknown, bad = jp.set({"elbow": float("nan"), "sh_abd": float("inf")})
+    q, unknown, bad = sk.apply_positions(q, {"elbow": float("nan"), "sh_abd": float("inf")})
     assert bad == ["elbow", "sh_abd"]
-    values = dict(zip(jp.names, jp.values))
+    values = dict(zip(sk.input_joints, q))
     assert values["elbow"] == 1.0 and values["sh_flex"] == 0.5 and values["sh_abd"] == 0.0
+    np.testing.assert_array_equal(q0, sk.rest)          # the input vector is not modified
+
+
+@pytest.mark.parametrize("value", ["1.0", b"1.0", True, None, [1.0], {"a": 1}, complex(1, 1)])
+def test_non_numeric_joint_values_are_refused(value):
+    sk = arm_skeleton()
+    q, unknown, bad = sk.apply_positions(sk.rest, {"elbow": value})
+    assert bad == ["elbow"] and unknown == []
+    assert q[sk.input_index["elbow"]] == sk.rest[sk.input_index["elbow"]]
 
 
 def test_rest_posture_from_the_scene():

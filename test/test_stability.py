@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from muscle_ros.model.model import run_line_kernel
 import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
@@ -93,7 +95,7 @@ def min_scaled_radius(x, centre, radii, samples=4001):
 
 def settle(scene, q, t0, seconds, h=None):
     """Dynamic mode: hold posture q for ``seconds`` from t0, updating every internal step."""
-    h = h or scene.solver.time_step
+    h = h or scene.options.time_step
     n = int(round(seconds / h))
     for i in range(1, n + 1):
         r = scene.update(q, t=t0 + i * h)
@@ -116,7 +118,7 @@ def test_tendon_belly_ratio_1e6(mode):
     if mode == "dynamic":
         r, t = settle(scene, {"s": -0.08}, t, 0.5)
     assert_finite(r)
-    assert r.residual < scene.solver.tolerance
+    assert r.residual < scene.options.tolerance
     m = r["m"]
     np.testing.assert_allclose(m.elongation[tendon], 1.0, atol=1e-5)
     belly_rest = (~tendon).sum() * 0.2 / 9
@@ -132,7 +134,7 @@ def test_tendon_belly_ratio_1e6(mode):
 def _sine_scene(h):
     scene = scene_from([straight(10, insertion="arm", belly={"stiffness": 5.0, "damping": 0.05})],
                        {"mode": "dynamic"})
-    scene.solver.time_step = h
+    scene.set_options(time_step=h)
     return scene
 
 
@@ -149,8 +151,8 @@ def test_time_step_1e_4():
     ref = _sine_scene(0.002)
     r = _run_sine(fine, 300.0, 0.25)
     rr = _run_sine(ref, 300.0, 0.25)
-    assert fine.state.steps == 2500
-    assert r.residual < fine.solver.tolerance
+    assert fine.data.steps == 2500
+    assert r.residual < fine.options.tolerance
     # the same motion as with the default step (measured: 0.7 mm apart)
     assert np.linalg.norm(r["m"].nodes - rr["m"].nodes, axis=1).max() < 2e-3
     x = r["m"].nodes
@@ -169,10 +171,10 @@ def test_time_step_1s(timestamps):
         r = scene.update({"r": 0.5 * math.sin(2 * math.pi * min(t, 0.25))},
                          t=t if timestamps else None)
         assert_finite(r)
-        assert r.iterations <= scene.solver.max_iterations
+        assert r.iterations <= scene.options.max_iterations
     if timestamps:
-        assert scene.state.steps == 3
-    assert r.residual < scene.solver.tolerance
+        assert scene.data.steps == 3
+    assert r.residual < scene.options.tolerance
     assert np.linalg.norm(r["m"].nodes - target, axis=1).max() < 1e-4   # measured 1e-5
 
 
@@ -214,7 +216,7 @@ def test_fold_180_degrees(mode, steps):
     via, end = x[7], x[-1]
     np.testing.assert_allclose(via, [0.02, 0, 0], atol=1e-12)
     np.testing.assert_allclose(end, [-0.04, 0, 0], atol=1e-12)
-    assert r.residual < scene.solver.tolerance
+    assert r.residual < scene.options.tolerance
     tol = 1e-6 if mode == "quasi_static" else 2e-3     # dynamic: lateral waves die slowly
     for p in x[1:7]:
         assert _on_segment(p, x[0], via, tol)
@@ -233,7 +235,7 @@ def test_insertion_rotated_back_past_the_origin_stays_taut(in_one_message):
     for a in angles:
         r = scene.update({"r": a})
         assert_finite(r)
-        assert r.residual < scene.solver.tolerance
+        assert r.residual < scene.options.tolerance
         x = r["m"].nodes
         for p in x[1:-1]:
             assert _on_segment(p, x[0], x[-1], 1e-6)
@@ -270,7 +272,7 @@ def test_non_dynamic_nodes_made_coincident_by_a_motion(mode):
     x = r["m"].nodes
     np.testing.assert_array_equal(x[2], x[3])
     assert r["m"].elongation[2] == 0.0
-    assert r.residual < scene.solver.tolerance
+    assert r.residual < scene.options.tolerance
     assert r["m"].length == pytest.approx(segment_lengths(x).sum(), abs=1e-12)
     assert r["m"].length == pytest.approx(0.1875, abs=1e-5)
     np.testing.assert_allclose(x[1], 0.5 * (x[0] + x[2]), atol=1e-5)   # relaxed around it
@@ -298,7 +300,7 @@ def test_insertion_moved_onto_the_origin(mode, tendons):
         r, t = settle(scene, {"s": -0.2}, t, 1.0)
     m = r["m"]
     assert np.linalg.norm(m.nodes[-1] - m.nodes[0]) < 1e-12 + (1e-6 if tendons else 0.0)
-    assert r.residual < scene.solver.tolerance
+    assert r.residual < scene.options.tolerance
     if tendons:           # springs pull, never push: folded tendons go slack, never stretch
         assert np.all(m.elongation[[0, -1]] <= 1.0 + 2e-3)
         assert m.length <= 2 * 0.2 / 9 * (1.0 + 2e-3)
@@ -320,7 +322,7 @@ def test_tendon_rotates_round_when_the_insertion_passes_the_origin():
     for s in (-0.1, -0.2, -0.2, -0.25):
         r = scene.update({"s": s})
         assert_finite(r)
-    assert r.residual < scene.solver.tolerance
+    assert r.residual < scene.options.tolerance
     # minimum: tendons 1 and 9 both point along -x, the belly spans the remaining 5.6 mm
     belly = (0.05 - 2 * 0.2 / 9) / (7 * 0.2 / 9)
     np.testing.assert_allclose(r["m"].elongation[1:-1], belly, atol=0.02)
@@ -364,7 +366,7 @@ def test_field_jumping_onto_the_line_pushes_it_out(mode):
     if mode == "dynamic":
         r, _ = settle(scene, {"l": 0.05}, 0.01, 1.0)
     assert_finite(r)
-    assert r.residual < scene.solver.tolerance
+    assert r.residual < scene.options.tolerance
     assert min_scaled_radius(r["m"].nodes, np.array([0.1, 0.0, 0.0]), radii) >= 0.95
 
 
@@ -419,7 +421,7 @@ def test_segment_does_not_cut_through_a_sphere_between_outside_nodes(offset, mod
     if mode == "dynamic":
         r, _ = settle(scene, {}, 0.0, 1.0)
     assert_finite(r)
-    assert r.residual < scene.solver.tolerance
+    assert r.residual < scene.options.tolerance
     x = r["m"].nodes
     for a, b in zip(x[:-1], x[1:]):
         assert np.linalg.norm(closest_on_segment(a, b, centre) - centre) >= R * (1 - 1e-3)
@@ -467,7 +469,7 @@ def test_line_exactly_through_a_field_centre_is_lifted_off(case):
     # lifted off, but Newton converges slowly while a node presses on a small field
     # (measured: residual 1.05e-3 after 60 iterations for the node-at-centre sphere and
     # the capsule; the known limitation noted in the action-line issue)
-    assert r.residual < (scene.solver.tolerance if case in ("sphere_mid_segment",
+    assert r.residual < (scene.options.tolerance if case in ("sphere_mid_segment",
                          "ellipsoid_short_axis_along_line", "metaball_sphere") else 1e-2)
 
 
@@ -476,13 +478,11 @@ def test_line_exactly_through_a_field_centre_is_lifted_off(case):
 # ---------------------------------------------------------------------------
 def _initial_residual(scene, q_input):
     """Residual of the warm start the scene would use for posture q_input."""
-    lm, stt = scene.lines, scene.state
-    bones = scene.skeleton.forward(q_input)
-    pred = al.predicted_positions(lm, bones)
-    pose = fieldmod.pose_fields(lm.fields, bones)
-    x0 = np.where(stt.dynamic[:, None], stt.x + (pred - stt.pred), pred)
-    terms = al.evaluate(lm, x0, pred, pose)
-    return float(al.residual_per_muscle(lm, terms.grad, stt.dynamic).max())
+    m, d = scene.model, scene.data
+    out = run_line_kernel(m.kernel_args, m.lines.n_nodes, m.skeleton.n_bones, len(m.lines.adr),
+                          np.asarray(q_input, dtype=np.float64), d.bones, d.x, d.v, d.pred,
+                          d.dynamic, 0, 0, 0.0, 1.0, 0, m.regularisation)   # no iteration
+    return float(out[-1].max())
 
 
 def _jump_scene(mode, with_field):
@@ -498,27 +498,27 @@ def _jump_scene(mode, with_field):
 def test_posture_jump_of_pi_quasi_static(target, with_field):
     scene = _jump_scene("quasi_static", with_field)
     scene.update({"r": 0.0})
-    q = scene.joints.values.copy()
-    q[scene.skeleton.input_index["r"]] = target
+    q = scene.data.q.copy()
+    q[scene.model.skeleton.input_index["r"]] = target
     before = _initial_residual(scene, q)
     r = scene.update({"r": target})
     assert_finite(r)
-    assert r.iterations <= scene.solver.max_iterations
+    assert r.iterations <= scene.options.max_iterations
     # measured: 30 iterations take the residual from 8.9e3 to 0.86 (no field); it would
     # converge in 43
-    assert r.residual < scene.solver.tolerance or r.residual < 1e-3 * before
+    assert r.residual < scene.options.tolerance or r.residual < 1e-3 * before
     x = r["m"].nodes
     assert np.all(np.abs(x) < 0.3)
     # the next message converges
     r = scene.update({"r": target + 1e-6})
     assert_finite(r)
-    assert r.residual < scene.solver.tolerance
+    assert r.residual < scene.options.tolerance
     # and with more iterations allowed the jump converges in one message
     fresh = _jump_scene("quasi_static", with_field)
-    fresh.solver.max_iterations = 200
+    fresh.set_options(max_iterations=200)
     fresh.update({"r": 0.0})
     r2 = fresh.update({"r": target})
-    assert r2.residual < fresh.solver.tolerance
+    assert r2.residual < fresh.options.tolerance
     np.testing.assert_allclose(r2["m"].nodes, r["m"].nodes, atol=1e-4)
 
 
@@ -528,11 +528,11 @@ def test_posture_jump_of_pi_dynamic(with_field):
     scene.update({"r": 0.0}, t=0.0)
     r = scene.update({"r": math.pi}, t=0.01)
     assert_finite(r)
-    assert r.residual < scene.solver.tolerance
+    assert r.residual < scene.options.tolerance
     r, _ = settle(scene, {"r": math.pi}, 0.01, 0.5)
     assert_finite(r)
     assert np.all(np.abs(r["m"].nodes) < 0.3)
-    assert r.residual < scene.solver.tolerance
+    assert r.residual < scene.options.tolerance
 
 
 # ---------------------------------------------------------------------------
@@ -544,22 +544,22 @@ BAD = [float("nan"), float("inf"), -float("inf")]
 def test_non_finite_joint_input_rejected_quasi_static():
     scene = scene_from([straight(10, insertion="arm")])
     r0 = scene.update({"r": 0.3, "s": 0.01})
-    x0, q0 = r0["m"].nodes.copy(), scene.joints.values.copy()
+    x0, q0 = r0["m"].nodes.copy(), scene.data.q.copy()
     for bad in BAD:
         r = scene.update({"r": bad})
         assert r.rejected_joints == ["r"]
-        np.testing.assert_array_equal(scene.joints.values, q0)   # keeps its last value
+        np.testing.assert_array_equal(scene.data.q, q0)   # keeps its last value
         np.testing.assert_array_equal(r["m"].nodes, x0)          # nodes unchanged
-        np.testing.assert_array_equal(scene.state.x, x0)
-        assert np.isfinite(scene.state.v).all()
+        np.testing.assert_array_equal(scene.data.x, x0)
+        assert np.isfinite(scene.data.v).all()
     # a valid value in the same message is applied; the bad one is still rejected
     r = scene.update({"r": float("nan"), "l": 0.0, "f": float("-inf")})
     assert sorted(r.rejected_joints) == ["f", "r"]
-    np.testing.assert_array_equal(scene.joints.values, q0)
+    np.testing.assert_array_equal(scene.data.q, q0)
     r = scene.update({"r": float("nan"), "s": 0.02})
     assert r.rejected_joints == ["r"]
-    assert scene.joints.values[scene.skeleton.input_index["s"]] == 0.02
-    assert scene.joints.values[scene.skeleton.input_index["r"]] == 0.3
+    assert scene.data.q[scene.model.skeleton.input_index["s"]] == 0.02
+    assert scene.data.q[scene.model.skeleton.input_index["r"]] == 0.3
     assert_finite(r)
 
 
@@ -573,18 +573,18 @@ def test_non_finite_joint_input_rejected_dynamic():
         settle(sc, {"r": 0.3}, 0.0, 0.2)
         return sc
     scene, twin = make(), make()
-    q0 = scene.joints.values.copy()
-    x_pred = scene.state.x[[0, -1]].copy()
+    q0 = scene.data.q.copy()
+    x_pred = scene.data.x[[0, -1]].copy()
     t = 0.2
     for bad in BAD:
         t += 0.01
         r = scene.update({"r": bad}, t=t)
         rt = twin.update({}, t=t)
         assert r.rejected_joints == ["r"] and rt.rejected_joints == []
-        np.testing.assert_array_equal(scene.joints.values, q0)
+        np.testing.assert_array_equal(scene.data.q, q0)
         np.testing.assert_array_equal(r["m"].nodes, rt["m"].nodes)
         np.testing.assert_array_equal(r["m"].nodes[[0, -1]], x_pred)    # predefined: same
-        assert np.isfinite(scene.state.x).all() and np.isfinite(scene.state.v).all()
+        assert np.isfinite(scene.data.x).all() and np.isfinite(scene.data.v).all()
     r = scene.update({"r": 0.3}, t=float("nan"))     # a non-finite time: one internal step
     assert_finite(r)
 
@@ -675,7 +675,7 @@ def random_scene(draw):
 def test_random_scenes_and_postures_never_give_non_finite_output(case):
     muscles, fields, solver, postures = case
     scene = scene_from(muscles, solver, fields)
-    assert np.isfinite(scene.rest_nodes).all()
+    assert np.isfinite(scene.model.rest_nodes).all()
     t = 0.0
     for q, dt in postures:
         if dt is None:
@@ -688,7 +688,7 @@ def test_random_scenes_and_postures_never_give_non_finite_output(case):
         assert_finite(r)
         for m in r:
             assert np.isfinite(m.vertices).all() and np.isfinite(m.volume)
-        assert np.isfinite(scene.state.x).all() and np.isfinite(scene.state.v).all()
+        assert np.isfinite(scene.data.x).all() and np.isfinite(scene.data.v).all()
         for muscle in muscles:
             m = r[muscle["name"]]
             assert m.nodes.shape == (len(muscle["nodes"]), 3)

@@ -4,7 +4,9 @@ All muscles of a scene are one chain array: ``N`` nodes concatenated, muscle
 ``m`` owning nodes ``adr[m] : adr[m] + num[m]``; the ``N - 1`` "segments"
 join consecutive nodes, and those that straddle two muscles have zero
 stiffness, so the whole scene is one block-tridiagonal (3x3 blocks) SPD system
-solved by one banded Cholesky call (LAPACK ``dpbsv``, half-bandwidth 5).
+(banded, half-bandwidth 5 when interleaved) solved by one block Cholesky per
+Newton step (:func:`.kernels.block_tridiagonal_solve`, checked against LAPACK's
+banded ``dpbsv`` in the tests).
 
 Energy of a line (m: node mass, g: gravity, k/c: segment stiffness/damping):
 
@@ -35,24 +37,23 @@ Energy of a line (m: node mass, g: gravity, k/c: segment stiffness/damping):
 
 Newton with a backtracking line search on the total energy; convergence when the
 largest net force on a dynamic node, relative to its muscle's pretension, is
-below the tolerance.
+below the tolerance. The arithmetic of all of it is in :mod:`.kernels`, once;
+this module compiles the scene's muscles into the flat arrays it works on.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg.lapack import dpbsv
 
 from . import fields as fieldmod
 from . import kernels
+from .kernels import SEG_EPS  # noqa: F401  (re-exported: one definition, in the kernels)
 
-KD = 5                      # half-bandwidth of 3x3 block-tridiagonal, interleaved xyz
-SEG_EPS = 1e-6              # m: regularises zero-length segments (coincident nodes)
 SLACK_WIDTH = 1e-5          # x L0: springs go slack smoothly over this stretch
 
 
-@dataclass
+@dataclass(frozen=True)
 class LineModel:
     """Compiled action lines of a scene (immutable after compilation).
 
@@ -100,8 +101,6 @@ class LineModel:
     node_scale: np.ndarray
     gravity: np.ndarray
     fields: fieldmod.FieldSet
-    band_d: np.ndarray = field(repr=False, default=None)   # flat ab indices, (N, 6)
-    band_o: np.ndarray = field(repr=False, default=None)   # flat ab indices, (N-1, 9)
 
     @property
     def n_nodes(self) -> int:
@@ -110,24 +109,6 @@ class LineModel:
     def segments_of(self, m: int) -> np.ndarray:
         """Global segment indices of muscle ``m``."""
         return np.arange(self.adr[m], self.adr[m] + self.num[m] - 1)
-
-
-_DU = np.array([(r, c) for r in range(3) for c in range(r, 3)])   # upper entries of a 3x3
-
-
-def _band_indices(n_nodes: int):
-    """Flat indices into the (KD+1, 3N) upper band storage for the D and O blocks."""
-    ncol = 3 * n_nodes
-    a = np.arange(n_nodes)[:, None]
-    i = 3 * a + _DU[None, :, 0]
-    j = 3 * a + _DU[None, :, 1]
-    band_d = (KD + i - j) * ncol + j
-    rc = np.array([(r, c) for r in range(3) for c in range(3)])
-    a = np.arange(max(n_nodes - 1, 0))[:, None]
-    i = 3 * a + rc[None, :, 0]
-    j = 3 * (a + 1) + rc[None, :, 1]
-    band_o = (KD + i - j) * ncol + j
-    return band_d, band_o
 
 
 def compile_lines(muscles, bone_index, bone_rest, gravity, field_specs) -> LineModel:
@@ -193,7 +174,6 @@ def compile_lines(muscles, bone_index, bone_rest, gravity, field_specs) -> LineM
     muscle_segments = {spec.name: np.arange(adr[m], adr[m] + num[m] - 1)
                        for m, spec in enumerate(muscles)}
     fset = fieldmod.compile_fields(field_specs, bone_index, bone_rest, muscle_segments)
-    band_d, band_o = _band_indices(len(mass))
     return LineModel(
         muscle_names=[m.name for m in muscles], adr=adr, num=num, node_muscle=node_muscle,
         dynamic0=np.array(dyn, dtype=bool), mass=np.array(mass), anchor=np.array(anchor),
@@ -203,246 +183,42 @@ def compile_lines(muscles, bone_index, bone_rest, gravity, field_specs) -> LineM
         seg_real=np.array(real, dtype=bool), seg_tendon=np.array(tendon, dtype=bool),
         tension=tension, node_scale=np.maximum(tension[node_muscle], 1e-12),
         gravity=np.zeros(3) if gravity is None else np.asarray(gravity, dtype=np.float64),
-        fields=fset, band_d=band_d, band_o=band_o)
-
-
-def hinge(s, delta):
-    """Tension-only spring law, smoothed over +-delta: returns (energy / k, force / k,
-    stiffness / k) for stretch ``s = L - l`` (m). Zero below -delta, ``s`` above
-    +delta, a quadratic blend between: C1 force, convex energy."""
-    lo = s <= -delta
-    hi = s >= delta
-    w = s + delta
-    d = np.maximum(delta, 1e-300)
-    e = np.where(hi, 0.5 * s * s + delta * delta / 6.0, np.where(lo, 0.0, w ** 3 / (12.0 * d)))
-    g = np.where(hi, s, np.where(lo, 0.0, w * w / (4.0 * d)))
-    dg = np.where(hi, 1.0, np.where(lo, 0.0, w / (2.0 * d)))
-    return e, g, dg
+        fields=fset)
 
 
 def predicted_positions(model: LineModel, bone_T: np.ndarray) -> np.ndarray:
     """Predefined behaviour: each node the weighted blend of its rest position carried by
     its bones' current transforms. bone_T : (B, 4, 4). Returns (N, 3) m."""
-    if kernels.AVAILABLE:
-        return kernels.carry_nodes(bone_T, model.pair_node, model.pair_bone, model.pair_weight,
-                                   model.pair_local, np.empty((model.n_nodes, 3)))
-    T = bone_T[model.pair_bone]
-    carried = np.einsum("pij,pj->pi", T[:, :3, :3], model.pair_local) + T[:, :3, 3]
-    carried *= model.pair_weight[:, None]
-    out = np.zeros((model.n_nodes, 3))
-    np.add.at(out, model.pair_node, carried)
-    return out
+    return kernels.carry_nodes(bone_T, model.pair_node, model.pair_bone, model.pair_weight,
+                               model.pair_local, np.empty((model.n_nodes, 3)))
 
 
-@dataclass
-class Inertia:
-    """Backward-Euler terms of one dynamic step of length h (s)."""
-
-    h: float
-    y: np.ndarray            # (N, 3) x_n + h v_n
-    x_prev: np.ndarray       # (N, 3) x_n
-    u_prev: np.ndarray       # (N-1, 3) segment directions at x_n (dampers act along them)
+def regularisation(model: LineModel) -> float:
+    """The Newton system's initial diagonal regularisation (N/m): tiny against the
+    stiffest spring or heaviest node, so it only matters for singular systems."""
+    return 1e-9 * (float(model.seg_k.max(initial=1.0)) + float(model.mass.max(initial=0.0)))
 
 
-@dataclass
-class Terms:
-    """Energy, gradient (N, 3) and Hessian blocks: diagonal D (N, 3, 3), upper O (N-1, 3, 3)."""
+def minimise(model: LineModel, x0, free, pred, field_pose, tol, max_iter, inertia=None):
+    """Newton minimisation of the line energy over the ``free`` nodes
+    (:func:`.kernels.minimise`).
 
-    energy: float
-    grad: np.ndarray
-    diag: np.ndarray
-    off: np.ndarray
-    neg_diag: np.ndarray | None = None     # negative curvature of fields, kept apart
-    neg_off: np.ndarray | None = None
-
-
-def evaluate(model: LineModel, x, pred, field_pose, inertia: Inertia | None = None) -> Terms:
-    """Total energy of all lines at positions ``x`` (N, 3) with its gradient and
-    projected Hessian. ``pred`` (N, 3) predefined positions; ``field_pose`` from
-    :func:`.fields.pose_fields`."""
-    n = model.n_nodes
-    d = x[1:] - x[:-1]
-    L = np.sqrt(np.einsum("ij,ij->i", d, d) + SEG_EPS * SEG_EPS)
-    u = d / L[:, None]
-    e_s, g_s, dg_s = hinge(L - model.seg_ell, model.seg_delta)
-    f = model.seg_k * g_s                          # tension (N), 0 across boundaries
-    energy = float(np.dot(model.seg_k, e_s))
-    fs = f[:, None] * u                            # force on node b pulling toward a
-    grad = np.zeros((n, 3))
-    grad[:-1] -= fs
-    grad[1:] += fs
-    trans = f / L                                  # transverse stiffness (tension / length)
-    axial = model.seg_k * dg_s
-    uu = u[:, :, None] * u[:, None, :]
-    hs = (axial - trans)[:, None, None] * uu + trans[:, None, None] * np.eye(3)
-    if inertia is not None and np.any(model.seg_c):
-        # dampers along the start-of-step direction: c/(2h) (u.(dx_b - dx_a))^2
-        dd = (x[1:] - inertia.x_prev[1:]) - (x[:-1] - inertia.x_prev[:-1])
-        up = inertia.u_prev
-        rate = np.einsum("ij,ij->i", up, dd) * model.seg_c / inertia.h
-        energy += 0.5 * float(np.dot(rate, np.einsum("ij,ij->i", up, dd)))
-        fd = rate[:, None] * up
-        grad[:-1] -= fd
-        grad[1:] += fd
-        hs = hs + (model.seg_c / inertia.h)[:, None, None] * (up[:, :, None] * up[:, None, :])
-    diag = np.zeros((n, 3, 3))
-    diag[:-1] += hs
-    diag[1:] += hs
-    off = -hs
-    # gravity and anchors
-    if model.gravity.any():
-        energy -= float(np.dot(model.mass, x @ model.gravity))
-        grad -= model.mass[:, None] * model.gravity
-    if model.anchor.any():
-        da = x - pred
-        energy += 0.5 * float(np.dot(model.anchor, np.einsum("ij,ij->i", da, da)))
-        grad += model.anchor[:, None] * da
-        diag += model.anchor[:, None, None] * np.eye(3)
-    if inertia is not None:
-        w = model.mass / (inertia.h * inertia.h)
-        dy = x - inertia.y
-        energy += 0.5 * float(np.dot(w, np.einsum("ij,ij->i", dy, dy)))
-        grad += w[:, None] * dy
-        diag += w[:, None, None] * np.eye(3)
-    neg_diag = neg_off = None
-    if model.fields.n:
-        fe, si, t, fg, fh, fn, slide = fieldmod.field_terms(model.fields, field_pose[0],
-                                                            field_pose[1], x)
-        if si is not None:
-            energy += fe
-            wa, wb = 1.0 - t, t
-            np.add.at(grad, si, wa[:, None] * fg)
-            np.add.at(grad, si + 1, wb[:, None] * fg)
-            np.add.at(diag, si, (wa * wa)[:, None, None] * fh)
-            np.add.at(diag, si + 1, (wb * wb)[:, None, None] * fh)
-            np.add.at(off, si, (wa * wb)[:, None, None] * fh)
-            c, va, vb = slide
-            cp, cn = np.maximum(c, 0.0), np.minimum(c, 0.0)
-            aa = va[:, :, None] * va[:, None, :]
-            bb = vb[:, :, None] * vb[:, None, :]
-            ab = va[:, :, None] * vb[:, None, :]
-            np.add.at(diag, si, cp[:, None, None] * aa)
-            np.add.at(diag, si + 1, cp[:, None, None] * bb)
-            np.add.at(off, si, cp[:, None, None] * ab)
-            if fn.any() or cn.any():
-                neg_diag, neg_off = np.zeros_like(diag), np.zeros_like(off)
-                np.add.at(neg_diag, si, (wa * wa)[:, None, None] * fn + cn[:, None, None] * aa)
-                np.add.at(neg_diag, si + 1, (wb * wb)[:, None, None] * fn + cn[:, None, None] * bb)
-                np.add.at(neg_off, si, (wa * wb)[:, None, None] * fn + cn[:, None, None] * ab)
-    return Terms(energy, grad, diag, off, neg_diag, neg_off)
-
-
-def _solve(model: LineModel, terms: Terms, free: np.ndarray, reg: np.ndarray) -> np.ndarray:
-    """Newton step: solve H dx = -g over the free nodes (fixed nodes get dx = 0).
-
-    H is first the exact Hessian (with the fields' negative curvature); if that is
-    not positive definite (a line bent over a wall at a single node is laterally
-    unstable), the exact Hessian shifted by a fraction of its largest negative
-    curvature; last, the projected one, which always is."""
-    if terms.neg_diag is not None:
-        nu = max(float(-np.diagonal(terms.neg_diag, axis1=1, axis2=2).min()), 0.0)
-        for share in (0.0, 0.03, 0.1, 0.3, 1.0):
-            dx = _solve_with(model, terms.grad, terms.diag + terms.neg_diag,
-                             terms.off + terms.neg_off, free, reg + share * nu)
-            if dx is not None:
-                return dx
-    dx = _solve_with(model, terms.grad, terms.diag, terms.off, free, reg)
-    return np.zeros_like(terms.grad) if dx is None else dx
-
-
-def _solve_with(model, grad, diag, off, free, reg):
-    n = model.n_nodes
-    diag = diag + reg[:, None, None] * np.eye(3)
-    fixed = ~free
-    if fixed.any():
-        diag[fixed] = np.eye(3)
-        cut = fixed[:-1] | fixed[1:]
-        off = off.copy()
-        off[cut] = 0.0
-    ab = np.zeros((KD + 1, 3 * n))
-    flat = ab.reshape(-1)
-    flat[model.band_d] = diag[:, _DU[:, 0], _DU[:, 1]]
-    flat[model.band_o] = off.reshape(-1, 9)
-    rhs = -np.where(free[:, None], grad, 0.0).reshape(-1, 1)
-    _, dx, info = dpbsv(ab, rhs, lower=0, overwrite_ab=1, overwrite_b=1)
-    if info != 0 or not np.isfinite(dx).all():
-        return None
-    return dx.reshape(n, 3)
-
-
-def residual_per_muscle(model: LineModel, grad, free) -> np.ndarray:
-    """Largest net force on a free node of each muscle over its pretension, (M,)."""
-    r = np.where(free, np.sqrt(np.einsum("ij,ij->i", grad, grad)) / model.node_scale, 0.0)
-    return np.maximum.reduceat(r, model.adr)
-
-
-_NO_INERTIA = None
-
-
-def minimise(model: LineModel, x0, free, pred, field_pose, tol, max_iter,
-             inertia: Inertia | None = None, reference: bool = False):
-    """Newton minimisation of the line energy over the free nodes.
-
-    x0 : (N, 3) start (fixed nodes already at their positions). Returns
-    (x (N, 3), iterations, residual per muscle (M,)). Never returns non-finite
-    positions: a step that would produce them is refused.
-
-    Runs the compiled kernel (:mod:`.kernels`) when numba is there, else (or with
-    ``reference=True``) the numpy reference below; both do the same arithmetic.
+    x0 : (N, 3) start (fixed nodes already at their positions); pred : (N, 3)
+    predefined positions (anchors); field_pose : (rot (F, 3, 3), centre (F, 3));
+    inertia : optional (h, y, x_prev, u_prev) of one backward-Euler step.
+    Returns (x (N, 3), iterations, residual per muscle (M,)).
     """
-    if kernels.AVAILABLE and not reference:
-        return _minimise_kernel(model, x0, free, pred, field_pose, tol, max_iter, inertia)
-    return minimise_reference(model, x0, free, pred, field_pose, tol, max_iter, inertia)
-
-
-def _minimise_kernel(model, x0, free, pred, field_pose, tol, max_iter, inertia):
-    global _NO_INERTIA
     fs = model.fields
     n = model.n_nodes
     if inertia is None:
-        if _NO_INERTIA is None or _NO_INERTIA[1].shape[0] != n:
-            _NO_INERTIA = (0.0, np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((max(n - 1, 0), 3)))
-        h, y, xp, up = _NO_INERTIA
+        h, y, xp, up = 0.0, np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((max(n - 1, 0), 3))
     else:
-        h, y, xp, up = inertia.h, inertia.y, inertia.x_prev, inertia.u_prev
+        h, y, xp, up = inertia
     rot, centre = field_pose
-    reg = 1e-9 * (model.seg_k.max(initial=1.0) + model.mass.max(initial=0.0))
     return kernels.minimise(
         np.ascontiguousarray(x0, dtype=np.float64), np.ascontiguousarray(free), pred,
-        model.seg_k, model.seg_ell, model.seg_delta, model.seg_c, model.mass, model.anchor, model.gravity,
-        float(h), y, xp, up,
+        model.seg_k, model.seg_ell, model.seg_delta, model.seg_c, model.mass, model.anchor,
+        model.gravity, float(h), y, xp, up,
         np.ascontiguousarray(rot), np.ascontiguousarray(centre), fs.radii, fs.shape, fs.repel,
         fs.strength, fs.influence, fs.scale, fs.reach, fs.minor, fs.pair_field, fs.pair_seg,
-        model.node_scale, model.adr, float(tol), int(max_iter), float(reg))
-
-
-def minimise_reference(model: LineModel, x0, free, pred, field_pose, tol, max_iter,
-                       inertia: Inertia | None = None):
-    """The numpy reference of :func:`minimise` (same arguments and results)."""
-    x = x0
-    terms = evaluate(model, x, pred, field_pose, inertia)
-    reg = 1e-9 * (model.seg_k.max(initial=1.0) + model.mass.max(initial=0.0))
-    reg = np.full(model.n_nodes, reg)
-    it = 0
-    res = residual_per_muscle(model, terms.grad, free)
-    while it < max_iter and res.max(initial=0.0) > tol:
-        it += 1
-        dx = _solve(model, terms, free, reg)
-        slope = float(np.einsum("ij,ij->", terms.grad, dx))
-        alpha, accepted = 1.0, False
-        for _ in range(12):
-            trial = x + alpha * dx
-            new = evaluate(model, trial, pred, field_pose, inertia)
-            if np.isfinite(new.energy) and new.energy <= terms.energy + 1e-4 * alpha * slope \
-                    + 1e-12 * abs(terms.energy):
-                accepted = True
-                break
-            alpha *= 0.5
-        if not accepted:
-            reg *= 10.0                     # behave more like gradient descent next time
-            if reg[0] > 1e12:
-                break
-            continue
-        x, terms = trial, new
-        res = residual_per_muscle(model, terms.grad, free)
-    return x, it, res
+        model.node_scale, model.adr, float(tol), int(max_iter), regularisation(model))

@@ -80,7 +80,7 @@ Units: metres for positions, radians for angles.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -254,7 +254,7 @@ def transport(points, tangents, x0, method="reflection"):
 # ----------------------------------------------------------------------------
 # The compiled model
 # ----------------------------------------------------------------------------
-@dataclass
+@dataclass(frozen=True)
 class FrameModel:
     """What the frames of a scene need, compiled once at rest (immutable).
 
@@ -395,15 +395,14 @@ def compile_frames(line_model, rest_nodes, bone_rest, method: str = "reflection"
     xe = xe - _dot(xe, ze)[:, None] * ze
     xe, _ = _unit(xe)
     frames_end = np.stack([xe, _cross(ze, xe), ze], axis=-1)
-    fm.end_local = np.einsum("eji,ejk->eik", Rb, frames_end)
-    fm.end_axis = (sign * (k + 1)).astype(int)
-
+    # compiled in stages: the rest frames need the end frames, the fold fallback the
+    # rest frames (a frozen model: each stage is a new one)
+    fm = replace(fm, end_local=np.einsum("eji,ejk->eik", Rb, frames_end),
+                 end_axis=(sign * (k + 1)).astype(int))
     rest, twist = _frames(fm, x, R, None, u, seg_len, z)
-    fm.rest_frames = rest
-    fm.rest_twist = twist
     # fold fallback at run time: the node's rest X and Y, carried by its bone
-    fm.node_ref_local = np.einsum("nji,njk->nik", R[node_bone], rest[:, :, :2])
-    return fm
+    return replace(fm, rest_frames=rest, rest_twist=twist,
+                   node_ref_local=np.einsum("nji,njk->nik", R[node_bone], rest[:, :, :2]))
 
 
 # ----------------------------------------------------------------------------

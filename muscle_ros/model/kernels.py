@@ -1,40 +1,56 @@
-"""Compiled kernels for the action-line hot path (numba).
+"""The numerical kernels of the core: each formula of the action line, once.
 
-Measured on this machine kind: the numpy implementation in
-:mod:`.action_line` spends ~1.4 ms per posture on a 10-muscle scene, almost all
-of it in per-call overhead of ~40 small numpy operations per Newton iteration
-and LAPACK call overhead. These kernels do the same arithmetic in loops: energy,
-gradient and Hessian blocks of springs, dampers, gravity, anchors, inertia and
-force fields; a block-tridiagonal Cholesky (3x3 blocks) in place of ``dpbsv``;
-and the whole Newton loop with its line search, in one call per posture.
+Energy, gradient and Hessian blocks of springs (tension-only hinge), dampers,
+gravity, anchors, backward-Euler inertia and force fields; the block-tridiagonal
+Cholesky (3x3 blocks) of the Newton system; the Newton loop with its line
+search; forward kinematics, carried nodes and field poses; and
+:func:`line_update`, which runs all of it for one posture of a whole scene in
+one call. Mesh deformation and mesh volumes are here too.
 
-They are checked against the numpy reference (``action_line.evaluate`` and
-``dpbsv``) in the tests. Without numba the core falls back to the reference.
+Each is written once, as plain loops over flat arrays. With numba installed they
+are compiled (``numba.njit``, cached on disk); without it -- or with the
+environment variable ``MUSCLE_ROS_NO_NUMBA=1`` set before import -- the very
+same functions run as ordinary Python: slower, identical arithmetic. There is
+no second derivation to keep in step; the tests check these functions against
+finite differences, LAPACK and hand-written kinematics instead.
 """
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
+_DISABLED = os.environ.get("MUSCLE_ROS_NO_NUMBA", "").strip() not in ("", "0")
 try:
+    if _DISABLED:
+        raise ImportError("disabled by MUSCLE_ROS_NO_NUMBA")
     import numba
     njit = numba.njit(cache=True, fastmath=False, nogil=True)
     AVAILABLE = True
-except ImportError:          # the numpy reference path is used instead
+except ImportError:          # the same source runs as plain Python
     AVAILABLE = False
 
     def njit(f):
         return f
 
-SEG_EPS = 1e-6
-CENTRE_EPS = 1e-9
-ELLIPSOID, METABALL, CAPSULE = 0, 1, 2
+SEG_EPS = 1e-6              # m: regularises zero-length segments (coincident nodes)
+CENTRE_EPS = 1e-9           # scaled radius below which a node is "at" a field's centre
+ELLIPSOID, METABALL, CAPSULE = 0, 1, 2            # field shape codes
+REVOLUTE, PRISMATIC, FIXED = 0, 1, 2              # joint kind codes
+MAX_COORDINATE = 1e6        # m: a posture that puts a node farther away is refused
+ARMIJO = 1e-4               # sufficient-decrease constant of the line search
+LINE_SEARCH_STEPS = 12      # halvings of the step before a Newton step is refused
+REG_GROWTH, REG_MAX = 10.0, 1e12    # regularisation growth on a refused step, and its cap
+SHIFTS = (0.0, 0.03, 0.1, 0.3, 1.0)  # fractions of the negative curvature tried as shifts
 
 
 @njit
 def _wall(repel, d, h):
-    """Wall profile Phi(d), Phi'(d), Phi''(d) (see fields.py)."""
+    """Wall profile Phi(d), Phi'(d), Phi''(d) for d = distance outside (m), h = influence.
+
+    repel: ``1/2 (h - d)^2`` on d < h, else 0 (a penalty wall with a margin, C1);
+    attract: ``-h^2/6 (1 - d^2/h^2)^3`` on 0 < d < h, 0 beyond, ``-h^2/6`` inside."""
     if repel:
         if d < h:
             gap = h - d
@@ -54,7 +70,9 @@ def _wall(repel, d, h):
 
 @njit
 def _hinge(s, delta):
-    """As ``action_line.hinge``: (energy/k, force/k, stiffness/k) of stretch s."""
+    """Tension-only spring law, smoothed over +-delta: (energy / k, force / k,
+    stiffness / k) for stretch ``s = L - l`` (m). Zero below -delta, ``s`` above
+    +delta, a quadratic blend between: C1 force, convex energy."""
     if s >= delta:
         return 0.5 * s * s + delta * delta / 6.0, s, 1.0
     if s <= -delta:
@@ -178,7 +196,11 @@ def terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
 
 @njit
 def _centre_direction(minor, s0, s1, s2, inv, capsule, out):
-    """As ``fields.centre_direction``: a unit push perpendicular to the segment."""
+    """Push direction (scaled local frame, unit) for a segment through a field's centre:
+    perpendicular to the segment (s0, s1, s2) (and, for a capsule, to its axis z) --
+    the field's shortest axis ``minor`` with the segment's component removed, or, if
+    the segment runs along it, the next local axis. A pure function of the field and
+    the segment direction, so the choice is the same every time. Writes ``out``."""
     d0, d1, d2 = s0 * inv[0], s1 * inv[1], s2 * inv[2]
     nd = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
     if nd > 0.0:
@@ -489,9 +511,19 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
              h, y, x_prev, u_prev,
              rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
              pair_field, pair_seg, node_scale, adr, tol, max_iter, reg0):
-    """Newton with backtracking line search, as ``action_line.minimise``.
+    """Newton minimisation of the line energy over the ``free`` nodes, with a
+    backtracking (Armijo) line search on the total energy.
 
-    Returns (x (N,3), iterations, residual per muscle (M,))."""
+    x0 (N,3) start, fixed nodes already in place; ``h > 0`` adds the backward-Euler
+    inertia ``y = x_n + h v_n`` and the dampers along ``u_prev``. Each step solves
+    the exact Hessian if it is positive definite, else the smallest shift of a few
+    fractions of its largest negative curvature that makes it so, else the projected
+    (PSD) Hessian; a refused step raises the regularisation ``reg0`` tenfold.
+    Stops when the largest net force on a free node over its muscle's pretension
+    is at most ``tol``, or after ``max_iter`` steps.
+
+    Returns (x (N,3), iterations, residual per muscle (M,)); never non-finite x
+    (a step that would give it is refused)."""
     n = x0.shape[0]
     x = x0.copy()
     g1, d1, o1 = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))
@@ -510,7 +542,6 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
     rhs = np.empty((n, 3))
     dfull, ofull = np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))
     wl, wo, wy = np.empty((n, 3, 3)), np.zeros((n, 3, 3)), np.empty((n, 3))
-    shares = np.array([0.0, 0.03, 0.1, 0.3, 1.0])
     while it < max_iter and worst > tol:
         it += 1
         for a in range(n):
@@ -532,15 +563,15 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
                         dfull[a, i, j] = d1[a, i, j] + nd1[a, i, j]
                         if a < n - 1:
                             ofull[a, i, j] = o1[a, i, j] + no1[a, i, j]
-            for k in range(5):
-                ok = _block_solve(dfull, ofull, rhs, free, reg + shares[k] * nu, dx, wl, wo, wy)
+            for share in SHIFTS:
+                ok = _block_solve(dfull, ofull, rhs, free, reg + share * nu, dx, wl, wo, wy)
                 if ok:
                     break
         if not ok:
             ok = _block_solve(d1, o1, rhs, free, reg, dx, wl, wo, wy)
         if not ok:
-            reg *= 10.0
-            if reg > 1e12:
+            reg *= REG_GROWTH
+            if reg > REG_MAX:
                 break
             continue
         slope = 0.0
@@ -551,7 +582,7 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
         accepted = False
         e_new = 0.0
         neg_new = False
-        for _ in range(12):
+        for _ in range(LINE_SEARCH_STEPS):
             for a in range(n):
                 for i in range(3):
                     trial[a, i] = x[a, i] + alpha * dx[a, i]
@@ -559,14 +590,14 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
                                    y, x_prev, u_prev, rot, centre, radii, shape, repel, strength,
                                    influence, scale, reach, minor, pair_field, pair_seg,
                                    g2, d2, o2, nd2, no2)
-            if math.isfinite(e_new) and e_new <= energy + 1e-4 * alpha * slope \
+            if math.isfinite(e_new) and e_new <= energy + ARMIJO * alpha * slope \
                     + 1e-12 * abs(energy):
                 accepted = True
                 break
             alpha *= 0.5
         if not accepted:
-            reg *= 10.0
-            if reg > 1e12:
+            reg *= REG_GROWTH
+            if reg > REG_MAX:
                 break
             continue
         x, trial = trial, x
@@ -583,8 +614,8 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
 @njit
 def forward_kinematics(origin, axis, kind, parent, child, q, root, out):
     """Bone transforms (B,4,4) from joint origins (J,4,4), unit axes (J,3), kinds
-    (0 revolute, 1 prismatic, 2 fixed), parent/child bone indices in topological
-    order and joint values q (J,). Same arithmetic as ``Skeleton.forward``."""
+    (REVOLUTE, PRISMATIC, FIXED), parent/child bone indices in topological order
+    and per-joint values q (J,) (rad or m). The root bone is the identity."""
     out[root, :, :] = 0.0
     for i in range(4):
         out[root, i, i] = 1.0
@@ -640,7 +671,7 @@ def carry_nodes(bone_T, pair_node, pair_bone, pair_weight, pair_local, out):
 def mesh_volumes(vertices, triangles, tri_muscle, origin, out):
     """Signed volume (M,) m^3 of each muscle's closed mesh: the sum of the tetrahedra
     (origin, a, b, c) / 6 over its triangles, relative to one point per muscle
-    (``origin`` (M,3)) for round-off. Same as ``mesh.volumes``."""
+    (``origin`` (M,3)) for round-off."""
     out[:] = 0.0
     for k in range(triangles.shape[0]):
         m = tri_muscle[k]
@@ -654,4 +685,217 @@ def mesh_volumes(vertices, triangles, tri_muscle, origin, out):
         out[m] += ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
     for m in range(out.shape[0]):
         out[m] /= 6.0
+    return out
+
+
+@njit
+def carry_points(bone_T, bone_prev, pair_node, pair_bone, pair_weight, points, out):
+    """Points (N,3) moved with their nodes' bones from ``bone_prev`` to ``bone_T``
+    (B,4,4): ``out[a] = sum_p w_p T_p T_p,prev^-1 points[a]`` over node a's pairs.
+    The warm start of a quasi-static solve: a line at rest on a rotating bone
+    rotates with it instead of sliding by the displacement of its rest position."""
+    out[:, :] = 0.0
+    for p in range(pair_node.shape[0]):
+        b = pair_bone[p]
+        w = pair_weight[p]
+        a = pair_node[p]
+        l0 = points[a, 0] - bone_prev[b, 0, 3]
+        l1 = points[a, 1] - bone_prev[b, 1, 3]
+        l2 = points[a, 2] - bone_prev[b, 2, 3]
+        # local = R_prev^T (p - t_prev)
+        y0 = bone_prev[b, 0, 0] * l0 + bone_prev[b, 1, 0] * l1 + bone_prev[b, 2, 0] * l2
+        y1 = bone_prev[b, 0, 1] * l0 + bone_prev[b, 1, 1] * l1 + bone_prev[b, 2, 1] * l2
+        y2 = bone_prev[b, 0, 2] * l0 + bone_prev[b, 1, 2] * l1 + bone_prev[b, 2, 2] * l2
+        for i in range(3):
+            out[a, i] += w * (bone_T[b, i, 3] + bone_T[b, i, 0] * y0 + bone_T[b, i, 1] * y1
+                              + bone_T[b, i, 2] * y2)
+    return out
+
+
+@njit
+def joint_values(q_input, src, mul, off, out):
+    """Per-joint values (J,) from the input joint vector: ``mul * q_input[src] + off``
+    (mimic joints follow their source; ``src == len(q_input)`` is the constant 0 of a
+    fixed joint)."""
+    n_in = q_input.shape[0]
+    for j in range(src.shape[0]):
+        v = q_input[src[j]] if src[j] < n_in else 0.0
+        out[j] = mul[j] * v + off[j]
+    return out
+
+
+@njit
+def pose_fields(bone_T, field_bone, field_local, rot, centre):
+    """Field frames in the root frame: ``bone_T[bone] @ local`` -> rot (F,3,3), centre (F,3)."""
+    for f in range(field_bone.shape[0]):
+        b = field_bone[f]
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for k in range(3):
+                    acc += bone_T[b, i, k] * field_local[f, k, j]
+                rot[f, i, j] = acc
+            acc = bone_T[b, i, 3]
+            for k in range(3):
+                acc += bone_T[b, i, k] * field_local[f, k, 3]
+            centre[f, i] = acc
+
+
+@njit
+def _all_finite_within(a, bound):
+    for v in a.ravel():
+        if not (abs(v) < bound):          # False for NaN too
+            return False
+    return True
+
+
+@njit
+def line_update(
+        # skeleton (J joints in topological order, B bones)
+        j_origin, j_axis, j_kind, j_parent, j_child, j_src, j_mul, j_off, root,
+        # predefined behaviours (P node-bone pairs)
+        pair_node, pair_bone, pair_weight, pair_local,
+        # chain (N nodes, N-1 segments, M muscles)
+        seg_k, seg_ell, seg_delta, seg_c, seg_real, rest_seg, mass, anchor, gravity,
+        node_scale, adr, num,
+        # fields (F fields, Q candidate field-segment pairs)
+        f_bone, f_local, radii, shape, repel, strength, influence, scale, reach, minor,
+        pair_field, pair_seg,
+        # the posture and the state it starts from
+        q_input, bones_prev, x_prev, v_prev, pred_prev, dynamic,
+        start, n_steps, h, tol, max_iter, reg0,
+        # outputs
+        bones, x_out, v_out, pred_out, seg_len, elong, lengths, res):
+    """One posture of a whole scene: forward kinematics, carried nodes, field poses,
+    the relaxation and the per-segment and per-muscle figures, in one call.
+
+    start : 0 quasi-static, warm start: the last equilibrium carried by the motion of
+    each node's bones since ``bones_prev`` (:func:`carry_points`); 1 quasi-static from ``x_prev`` (after a reset); 2 dynamic,
+    ``n_steps`` backward-Euler steps of ``h`` s with the predefined positions
+    interpolated linearly from ``pred_prev`` (0 steps: dynamic nodes stay put).
+    Outputs (written): bones (B,4,4); x_out, v_out, pred_out (N,3); seg_len,
+    elong (N-1,) (length over relaxed rest length); lengths, res (M,).
+    Returns (iterations, ok): ok is False -- and the outputs meaningless -- when the
+    posture puts a predefined node beyond MAX_COORDINATE or gives a non-finite
+    number anywhere.
+    """
+    n = x_prev.shape[0]
+    qj = np.empty(j_src.shape[0])
+    joint_values(q_input, j_src, j_mul, j_off, qj)
+    forward_kinematics(j_origin, j_axis, j_kind, j_parent, j_child, qj, root, bones)
+    carry_nodes(bones, pair_node, pair_bone, pair_weight, pair_local, pred_out)
+    if not _all_finite_within(pred_out, MAX_COORDINATE):
+        return 0, False
+    nf = f_bone.shape[0]
+    rot = np.empty((nf, 3, 3))
+    centre = np.empty((nf, 3))
+    pose_fields(bones, f_bone, f_local, rot, centre)
+    iterations = 0
+    for k in range(res.shape[0]):
+        res[k] = 0.0
+    if start == 2:
+        # dynamic: fixed internal steps; non-dynamic nodes follow their behaviour and
+        # keep its velocity, so a node switched to dynamic carries on smoothly
+        xp = x_prev.copy()
+        vp = v_prev.copy()
+        p_before = pred_prev.copy()
+        p = np.empty((n, 3))
+        y = np.empty((n, 3))
+        u_prev = np.empty((max(n - 1, 0), 3))
+        for step in range(1, n_steps + 1):
+            a = step / n_steps
+            for i in range(n):
+                for c in range(3):
+                    p[i, c] = pred_prev[i, c] + (pred_out[i, c] - pred_prev[i, c]) * a
+                    y[i, c] = xp[i, c] + h * vp[i, c]
+            for sgm in range(n - 1):
+                d0 = xp[sgm + 1, 0] - xp[sgm, 0]
+                d1 = xp[sgm + 1, 1] - xp[sgm, 1]
+                d2 = xp[sgm + 1, 2] - xp[sgm, 2]
+                ln = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2 + SEG_EPS * SEG_EPS)
+                u_prev[sgm, 0], u_prev[sgm, 1], u_prev[sgm, 2] = d0 / ln, d1 / ln, d2 / ln
+            x0 = np.empty((n, 3))
+            for i in range(n):
+                for c in range(3):
+                    x0[i, c] = y[i, c] if dynamic[i] else p[i, c]
+            xs, it, r = minimise(x0, dynamic, p, seg_k, seg_ell, seg_delta, seg_c, mass, anchor,
+                                 gravity, h, y, xp, u_prev, rot, centre, radii, shape, repel,
+                                 strength, influence, scale, reach, minor, pair_field,
+                                 pair_seg, node_scale, adr, tol, max_iter, reg0)
+            iterations += it
+            for i in range(n):
+                for c in range(3):
+                    vp[i, c] = (xs[i, c] - xp[i, c]) / h if dynamic[i] \
+                        else (p[i, c] - p_before[i, c]) / h
+                    p_before[i, c] = p[i, c]
+            xp = xs
+            for k in range(res.shape[0]):
+                res[k] = r[k]
+        for i in range(n):
+            for c in range(3):
+                x_out[i, c] = xp[i, c] if (dynamic[i] or n_steps > 0) else pred_out[i, c]
+                v_out[i, c] = vp[i, c]
+    else:
+        x0 = np.empty((n, 3))
+        if start == 0:
+            carry_points(bones, bones_prev, pair_node, pair_bone, pair_weight, x_prev, x0)
+        for i in range(n):
+            for c in range(3):
+                if not dynamic[i]:
+                    x0[i, c] = pred_out[i, c]
+                elif start != 0:
+                    x0[i, c] = x_prev[i, c]
+        empty = np.zeros((n, 3))
+        empty_u = np.zeros((max(n - 1, 0), 3))
+        xs, iterations, r = minimise(x0, dynamic, pred_out, seg_k, seg_ell, seg_delta, seg_c,
+                                     mass, anchor, gravity, 0.0, empty, empty, empty_u, rot,
+                                     centre, radii, shape, repel, strength, influence, scale,
+                                     reach, minor, pair_field, pair_seg, node_scale, adr, tol,
+                                     max_iter, reg0)
+        for i in range(n):
+            for c in range(3):
+                x_out[i, c] = xs[i, c]
+                v_out[i, c] = 0.0
+        for k in range(res.shape[0]):
+            res[k] = r[k]
+    # per-segment length and elongation, per-muscle length
+    for sgm in range(n - 1):
+        d0 = x_out[sgm + 1, 0] - x_out[sgm, 0]
+        d1 = x_out[sgm + 1, 1] - x_out[sgm, 1]
+        d2 = x_out[sgm + 1, 2] - x_out[sgm, 2]
+        seg_len[sgm] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        elong[sgm] = seg_len[sgm] / rest_seg[sgm]
+    for m in range(adr.shape[0]):
+        acc = 0.0
+        for sgm in range(adr[m], adr[m] + num[m] - 1):
+            acc += seg_len[sgm]
+        lengths[m] = acc
+    ok = _all_finite_within(x_out, MAX_COORDINATE) and _all_finite_within(v_out, 1e300) \
+        and _all_finite_within(elong, 1e300) and _all_finite_within(res, 1e300)
+    return iterations, ok
+
+
+@njit
+def deform_vertices(x, frames, bind_node, bind_weight, bind_local, k, axial, radial, out):
+    """Mesh vertices (V,3) from node positions x (N,3) and frames (N,3,3) (columns X, Y,
+    Z): ``v = (1 - w)(x_a + F_a S p_a) + w (x_b + F_b S p_b)``, ``S = diag(k, k, 1)``.
+
+    bind_node (V,2), bind_weight (V,), bind_local (V,2,3) from the binding; k (V,)
+    radial factor. Also writes the axial part (k = 0) and the radial part (the
+    coefficient of k) to ``axial``/``radial`` (V,3), which the exact-volume rule needs.
+    """
+    for v in range(bind_node.shape[0]):
+        w = bind_weight[v]
+        for c in range(3):
+            ax = 0.0
+            rd = 0.0
+            for side in range(2):
+                a = bind_node[v, side]
+                ws = w if side == 1 else 1.0 - w
+                px, py, pz = bind_local[v, side, 0], bind_local[v, side, 1], bind_local[v, side, 2]
+                ax += ws * (x[a, c] + frames[a, c, 2] * pz)
+                rd += ws * (frames[a, c, 0] * px + frames[a, c, 1] * py)
+            axial[v, c] = ax
+            radial[v, c] = rd
+            out[v, c] = ax + k[v] * rd
     return out

@@ -23,14 +23,9 @@ Deformation (every posture, :func:`deform_meshes`)::
 
     v = (1 - w) (x_a + F_a S p_a) + w (x_b + F_b S p_b),   S = diag(k, k, 1)
 
-with ``k`` the vertex's radial factor. Because ``v`` is linear in the node
-positions and frame axes, one fixed sparse matrix (``MeshModel.blend``,
-(2V, 4N), 8 non-zeros per vertex) applied to the stacked ``[x; X; Y; Z]`` of
-all nodes gives every vertex's axial part ``A_v`` (from x and Z) and radial
-part ``R_v`` (from X and Y), and ``v = A_v + k R_v``: a handful of numpy calls
-per posture for the whole scene, the same sparse product linear blend skinning
-costs in its fastest numpy form (measured: 1.2x its time at 20,500 vertices,
-:mod:`muscle_ros.mesh_bench`).
+with ``k`` the vertex's radial factor: every vertex is its axial part ``A_v``
+(from x and Z) plus ``k`` times its radial part ``R_v`` (from X and Y), one
+pass over the vertices of the whole scene (:func:`.kernels.deform_vertices`).
 
 Isotonic contraction: the per-segment elongation ``e`` (current length /
 relaxed rest length) is interpolated along the line by a cubic spline, giving
@@ -81,19 +76,20 @@ Units: metres, m^3. Colours: (V, 4) float32 RGBA in [0, 1].
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.interpolate import CubicSpline
 
-RULES = ("volume", "paper", "exact")
+from . import kernels
+from .options import VOLUME_RULES as RULES
 SPLINES = ("area", "midpoint")
 PROFILES = ("fusiform", "cylinder")
 E_MIN, E_MAX = 0.05, 20.0        # elongation clamp
 LAM_MIN, LAM_MAX = 0.2, 5.0      # exact-volume factor clamp
 NEWTON_STEPS = 12
-VOLUME_CHUNK = 8192                 # triangles per pass of the volume kernels
+VOLUME_CHUNK = 8192                 # triangles per pass of the exact rule's cubic
 
 
 # ----------------------------------------------------------------------------
@@ -131,21 +127,21 @@ def is_closed(triangles) -> bool:
 
 def signed_volume(vertices, triangles, tri_group=None, n_groups=1, origin=None):
     """Signed volume (m^3) of closed triangle meshes: the sum of the signed tetrahedra
-    ``(v0 - o) . ((v1 - o) x (v2 - o)) / 6``; positive for outward orientation.
+    ``(v0 - o) . ((v1 - o) x (v2 - o)) / 6``; positive for outward orientation
+    (:func:`.kernels.mesh_volumes`).
 
     vertices : (V, 3); triangles : (T, 3) int; tri_group : optional (T,) int group
     of each triangle; origin : optional (n_groups, 3) reference points (any point
     gives the same volume for a closed mesh; one near the mesh limits round-off).
     Returns (n_groups,) float.
     """
-    v = np.asarray(vertices, dtype=np.float64)
-    t = np.asarray(triangles)
-    g = np.zeros(len(t), dtype=np.intp) if tri_group is None else tri_group
-    o = np.zeros((n_groups, 3)) if origin is None else np.asarray(origin, dtype=np.float64)
-    og = o[g]
-    a, b, c = v[t[:, 0]] - og, v[t[:, 1]] - og, v[t[:, 2]] - og
-    vol = _dot(a, _cross(b, c))
-    return np.bincount(g, weights=vol, minlength=n_groups) / 6.0
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    t = np.ascontiguousarray(triangles, dtype=np.int64)
+    g = np.zeros(len(t), dtype=np.intp) if tri_group is None else \
+        np.ascontiguousarray(tri_group, dtype=np.intp)
+    o = np.zeros((n_groups, 3)) if origin is None else \
+        np.ascontiguousarray(origin, dtype=np.float64).reshape(n_groups, 3)
+    return kernels.mesh_volumes(v, t, g, o, np.zeros(n_groups))
 
 
 # ----------------------------------------------------------------------------
@@ -269,7 +265,7 @@ def bind_vertices(vertices, nodes, frames):
 # ----------------------------------------------------------------------------
 # The compiled model
 # ----------------------------------------------------------------------------
-@dataclass
+@dataclass(frozen=True)
 class MeshModel:
     """All muscle meshes of a scene, bound to the rest line (immutable after compile).
 
@@ -290,9 +286,6 @@ class MeshModel:
     vert_tendon : (V,) bool        bound to a tendon segment (never scaled)
     vert_param : (V,) int          the vertex's parameter
     param_s : (U,) m; param_tendon : (U,) bool; param_muscle : (U,) int
-    blend : (2V, 4N) sparse        rows v and V + v: axial and radial part of vertex v
-                                   from the stacked [x; X; Y; Z] (4N, 3) of all nodes;
-                                   v = axial + k radial
     spline : list of sparse        parameter values = spline[-1] @ ... @ spline[0] @ data,
                                    data the (N-1,) segment values (see vertex_elongation)
     spline_kind : str              ``area`` or ``midpoint``
@@ -320,7 +313,6 @@ class MeshModel:
     param_s: np.ndarray
     param_tendon: np.ndarray
     param_muscle: np.ndarray
-    blend: sp.csr_matrix
     spline: list
     spline_kind: str
     closed: np.ndarray
@@ -470,18 +462,6 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
     bind_node = cat(b_node, (0, 2), np.intp)
     w = cat(b_w, (0,))
     loc = cat(b_loc, (0, 2, 3))
-    # v = (1-w)(x_a + X_a p_ax + Y_a p_ay + Z_a p_az) + w (same with b), from the
-    # stack [x; X; Y; Z]: row v the axial part (x, Z), row V + v the radial part (X, Y)
-    wa, wb = 1.0 - w, w
-    na, nb = bind_node[:, 0], bind_node[:, 1]
-    N = n_nodes
-    rows = np.repeat(np.arange(2 * V), 4)
-    cols = np.concatenate([np.stack([na, nb, 3 * N + na, 3 * N + nb], 1),
-                           np.stack([N + na, N + nb, 2 * N + na, 2 * N + nb], 1)]).ravel()
-    vals = np.concatenate([np.stack([wa, wb, wa * loc[:, 0, 2], wb * loc[:, 1, 2]], 1),
-                           np.stack([wa * loc[:, 0, 0], wb * loc[:, 1, 0],
-                                     wa * loc[:, 0, 1], wb * loc[:, 1, 1]], 1)]).ravel()
-    blend = sp.csr_matrix((vals, (rows, cols)), shape=(2 * V, 4 * N))
     # spline: segment values -> interval coefficients -> parameter values
     cr, cc, cv = [], [], []
     for g0, a, cmat in c_blocks:
@@ -489,6 +469,7 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
         cr.append(r_ + 4 * g0)
         cc.append(c_ + a)
         cv.append(cmat[r_, c_])
+    N = n_nodes
     n_seg = max(N - 1, 0)
     cmap = sp.csr_matrix((cat(cv, (0,)), (cat(cr, (0,), np.intp), cat(cc, (0,), np.intp))),
                          shape=(4 * g_off, n_seg))
@@ -507,11 +488,10 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
                    bind_node=bind_node, bind_weight=w, bind_local=loc, vert_s=cat(v_s, (0,)),
                    vert_tendon=cat(v_tend, (0,), bool), vert_param=cat(v_par, (0,), np.intp),
                    param_s=cat(p_s, (0,)), param_tendon=cat(p_tend, (0,), bool),
-                   param_muscle=cat(p_mus, (0,), np.intp), blend=blend, spline=ops,
+                   param_muscle=cat(p_mus, (0,), np.intp), spline=ops,
                    spline_kind=spline, closed=np.array(closed, dtype=bool),
                    rest_volume=np.zeros(m_count))
-    mm.rest_volume = volumes(mm, rest_v)
-    return mm
+    return replace(mm, rest_volume=volumes(mm, rest_v))
 
 
 # ----------------------------------------------------------------------------
@@ -557,11 +537,14 @@ def radial_factor(vertex_e, tendon, rule="volume") -> np.ndarray:
     return k
 
 
-def _parts(mm, x, frames):
-    """Axial and radial parts of every vertex: (2V, 3), rows [:V] axial, [V:] radial."""
-    f = np.asarray(frames, dtype=np.float64)
-    stack = np.concatenate([np.asarray(x, dtype=np.float64), f.transpose(2, 0, 1).reshape(-1, 3)])
-    return mm.blend @ stack
+def _parts(mm, x, frames, k):
+    """(vertices, axial parts, radial parts), each (V, 3): v = axial + k radial."""
+    V = mm.n_vertices
+    out, axial, radial = np.empty((V, 3)), np.empty((V, 3)), np.empty((V, 3))
+    kernels.deform_vertices(np.ascontiguousarray(x, dtype=np.float64),
+                            np.ascontiguousarray(frames, dtype=np.float64), mm.bind_node,
+                            mm.bind_weight, mm.bind_local, k, axial, radial, out)
+    return out, axial, radial
 
 
 def _cross_t(a, b):
@@ -593,8 +576,8 @@ def _relative(mm, v):
 
 
 def _chunks(mm):
-    """Triangle ranges of VOLUME_CHUNK triangles: the volume kernels work chunk by chunk
-    so that their temporaries stay in cache (measured: 1.5x faster than one pass)."""
+    """Triangle ranges of VOLUME_CHUNK triangles: the exact rule's cubic is summed chunk
+    by chunk so that its temporaries stay small."""
     T = len(mm.triangles)
     return [(a, min(a + VOLUME_CHUNK, T)) for a in range(0, T, VOLUME_CHUNK)]
 
@@ -650,9 +633,7 @@ def deform_meshes(mesh_model: MeshModel, x, frames, elongation, rule: str = "vol
     if rule not in RULES:
         raise ValueError(f"unknown rule '{rule}' (expected one of {RULES})")
     k = radial_factor(param_elongation(mm, elongation), mm.param_tendon, rule)   # (U,)
-    parts = _parts(mm, x, frames)
-    V = mm.n_vertices
-    c, r = parts[:V], parts[V:]
+    verts, c, r = _parts(mm, x, frames, k[mm.vert_param])
     if rule == "exact":
         tend = np.flatnonzero(mm.param_tendon[mm.vert_param])
         c_fixed = c.copy()
@@ -661,29 +642,24 @@ def deform_meshes(mesh_model: MeshModel, x, frames, elongation, rule: str = "vol
         coef = _volume_cubic(mm, c_fixed, r_free)
         lam = _solve_lambda(coef, mm.rest_volume, mm.closed & (mm.vert_num > 0))
         k = np.where(mm.param_tendon, 1.0, k * lam[mm.param_muscle])
-    flat = np.repeat(k[mm.vert_param], 3)             # contiguous 1-D ops: cheapest form
-    flat *= r.ravel()
-    flat += c.ravel()
+        verts = c + k[mm.vert_param][:, None] * r
     if out is None:
-        return flat.reshape(V, 3)
-    out[...] = flat.reshape(V, 3)
+        return verts
+    out[...] = verts
     return out
 
 
 def volumes(mesh_model: MeshModel, vertices) -> np.ndarray:
     """Signed volume (M,) m^3 of each muscle's mesh (0 for a muscle without one;
-    meaningful only where ``mesh_model.closed``)."""
+    meaningful only where ``mesh_model.closed``), each relative to its own first
+    vertex to limit round-off."""
     mm = mesh_model
-    m = len(mm.vert_adr)
-    out = np.zeros(m)
-    if len(mm.triangles) == 0:
-        return out
-    vt = _relative(mm, np.asarray(vertices, dtype=np.float64))
-    for a, b in _chunks(mm):
-        g = vt.take(mm.tri_t[:, a:b], axis=1)
-        out += np.bincount(mm.tri_muscle[a:b], weights=_dot_t(g[:, 0], _cross_t(g[:, 1], g[:, 2])),
-                           minlength=m)
-    return out / 6.0
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    origin = np.zeros((len(mm.vert_adr), 3))
+    has = mm.vert_num > 0
+    origin[has] = v[mm.vert_adr[has]]
+    return kernels.mesh_volumes(v, mm.triangles, mm.tri_muscle, origin,
+                                np.zeros(len(mm.vert_adr)))
 
 
 def strain_colors(vertex_e, shortening=0.3, lengthening=None) -> np.ndarray:

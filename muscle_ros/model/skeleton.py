@@ -3,8 +3,9 @@
 A :class:`Skeleton` is compiled once from a :class:`~.scene_file.SkeletonSpec`
 into flat arrays (joints in topological order, parent indices, origins, axes);
 :meth:`Skeleton.forward` maps a joint-position vector to the (B, 4, 4) bone
-transforms in the root frame. Joint positions that a message leaves out keep
-their last value; :class:`JointPositions` holds that state.
+transforms in the root frame (:func:`.kernels.forward_kinematics`).
+:meth:`Skeleton.apply_positions` turns ``{name: value}`` into a new joint vector:
+joints a message leaves out keep their last value.
 """
 from __future__ import annotations
 
@@ -14,9 +15,10 @@ import numpy as np
 
 from . import kernels
 from .scene_file import SkeletonSpec
-from .transforms import axis_angle_matrix, homogeneous, rpy_matrix
+from .transforms import homogeneous, rpy_matrix
 
-_REVOLUTE, _PRISMATIC, _FIXED = 0, 1, 2
+from .kernels import FIXED as _FIXED, PRISMATIC as _PRISMATIC, REVOLUTE as _REVOLUTE
+
 _KIND = {"revolute": _REVOLUTE, "continuous": _REVOLUTE, "prismatic": _PRISMATIC,
          "fixed": _FIXED}
 
@@ -100,10 +102,13 @@ class Skeleton:
         self._src = np.array(src, dtype=np.intp)
         self._mul = np.array(mul, dtype=np.float64)
         self._off = np.array(off, dtype=np.float64)
-        self._rev = self.joint_kind == _REVOLUTE
-        self._pri = self.joint_kind == _PRISMATIC
         self.rest = np.array([spec.rest.get(n, 0.0) for n in self.input_joints], dtype=np.float64)
         # the input joints that move some kept bone
+        self.root_index = index[root]
+        for a in (self.joint_parent, self.joint_child, self.joint_kind, self.joint_axis,
+                  self.joint_origin, self.lower, self.upper, self._src, self._mul, self._off,
+                  self.rest):
+            a.flags.writeable = False
         self.moving_inputs = sorted({self.input_joints[s] for s, k in zip(src, self.joint_kind)
                                      if k != _FIXED})
 
@@ -113,7 +118,8 @@ class Skeleton:
 
     def joint_values(self, q_input: np.ndarray) -> np.ndarray:
         """Input joint vector (len(input_joints),) -> per-joint values (J,), mimics applied."""
-        return self._mul * np.append(q_input, 0.0)[self._src] + self._off
+        return kernels.joint_values(np.asarray(q_input, dtype=np.float64), self._src, self._mul,
+                                    self._off, np.empty(len(self.joint_names)))
 
     def forward(self, q_input: np.ndarray) -> np.ndarray:
         """Bone transforms in the root frame.
@@ -121,51 +127,28 @@ class Skeleton:
         q_input : (len(input_joints),) float, rad or m.
         Returns (B, 4, 4) float; the root bone is the identity.
         """
-        q = self.joint_values(np.asarray(q_input, dtype=np.float64))
-        if kernels.AVAILABLE:
-            return kernels.forward_kinematics(self.joint_origin, self.joint_axis, self.joint_kind,
-                                              self.joint_parent, self.joint_child, q,
-                                              self.bone_index[self.root],
-                                              np.empty((self.n_bones, 4, 4)))
-        return self.forward_reference(q)
+        return kernels.forward_kinematics(self.joint_origin, self.joint_axis, self.joint_kind,
+                                          self.joint_parent, self.joint_child,
+                                          self.joint_values(q_input), self.root_index,
+                                          np.empty((self.n_bones, 4, 4)))
 
-    def forward_reference(self, q: np.ndarray) -> np.ndarray:
-        """numpy reference of :meth:`forward`, from per-joint values (J,) (mimics applied)."""
-        motion = np.broadcast_to(np.eye(4), (len(q), 4, 4)).copy()
-        if self._rev.any():
-            motion[self._rev, :3, :3] = axis_angle_matrix(self.joint_axis[self._rev], q[self._rev])
-        if self._pri.any():
-            motion[self._pri, :3, 3] = self.joint_axis[self._pri] * q[self._pri, None]
-        local = self.joint_origin @ motion       # (J, 4, 4): child in parent
-        out = np.empty((self.n_bones, 4, 4))
-        out[self.bone_index[self.root]] = np.eye(4)
-        for parent, child, t in zip(self.joint_parent.tolist(), self.joint_child.tolist(), local):
-            out[child] = out[parent] @ t
-        return out
+    def apply_positions(self, q: np.ndarray, positions) -> tuple[np.ndarray, list, list]:
+        """``{name: value}`` applied to the joint vector ``q`` (not modified).
 
-
-class JointPositions:
-    """The joint-position state: named updates, missing joints keep their last value.
-
-    values : (len(skeleton.input_joints),) float, starts at the rest posture.
-    """
-
-    def __init__(self, skeleton: Skeleton):
-        self.names = skeleton.input_joints
-        self.index = skeleton.input_index
-        self.values = skeleton.rest.copy()
-
-    def set(self, positions: dict) -> tuple[list[str], list[str]]:
-        """Apply ``{name: value}``; returns (unknown names, names with non-finite values).
-
-        Unknown names are ignored; non-finite values are rejected and the joint
-        keeps its last value.
+        Returns (new vector, unknown names, names whose value was refused). Unknown
+        names are ignored; values that are not finite real numbers (NaN, inf,
+        strings, booleans, None) are refused and the joint keeps its value.
         """
         unknown, bad = [], []
+        out = q.copy()
+        index = self.input_index
         for name, value in positions.items():
-            i = self.index.get(name)
+            i = index.get(name)
             if i is None:
                 unknown.append(name)
+                continue
+            if isinstance(value, (bool, np.bool_, str, bytes)):
+                bad.append(name)
                 continue
             try:
                 v = float(value)
@@ -175,5 +158,5 @@ class JointPositions:
             if not math.isfinite(v):
                 bad.append(name)
                 continue
-            self.values[i] = v
-        return unknown, bad
+            out[i] = v
+        return out, unknown, bad

@@ -1,0 +1,154 @@
+"""One update: a posture in, the scene's action lines (and meshes) out.
+
+    result = update(model, data, {"elbow_flexion": 1.2}, t=0.5, options=options)
+
+The path of a joint value through an update:
+
+1. :meth:`.skeleton.Skeleton.apply_positions` -- ``{name: value}`` onto the joint
+   vector (unknown names ignored, non-numeric or non-finite values refused);
+2. the dynamic mode's clock (:func:`_clock`) -- how many internal steps of
+   ``time_step`` the time ``t`` asks for, gaps clamped, time going backwards a reset;
+3. :func:`.kernels.line_update` -- one compiled call: forward kinematics, carried
+   nodes, field poses, the Newton relaxation (or the dynamic steps), segment
+   lengths, elongations, per-muscle lengths and residuals;
+4. with meshes: :func:`.frames.node_frames`, :func:`.mesh.deform_meshes`,
+   :func:`.mesh.volumes`, strain colours;
+5. commit: the new arrays replace the old ones in ``data`` -- only if every number
+   is finite; a refused posture leaves ``data`` exactly as it was.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from . import frames as framemod
+from . import kernels
+from . import mesh as meshmod
+from .data import Data
+from .model import Model, run_line_kernel
+from .options import Options
+from .result import MuscleViews, SceneArrays, UpdateResult
+
+QUASI_STATIC, FROM_LAST, DYNAMIC = 0, 1, 2       # kernels.line_update start codes
+
+
+def _finite_time(t):
+    if t is None or isinstance(t, bool):
+        return None
+    try:
+        t = float(t)
+    except (TypeError, ValueError):
+        return None
+    return t if math.isfinite(t) else None
+
+
+def _clock(data: Data, t, options: Options):
+    """Dynamic mode: (start code, internal steps, t0, h, steps, reset) for time ``t``."""
+    h = options.time_step
+    t0, steps = data.t0, data.steps
+    if data.h != h and data.t is not None:     # a new internal step: count from now
+        t0, steps = data.t, 0
+    if t is None:
+        return DYNAMIC, 1, t0, h, steps + 1, False
+    if data.t is None or t0 is None:
+        return DYNAMIC, 0, t, h, 0, False
+    gap = t - data.t
+    if gap < 0:                                 # time went backwards (bag loop): reset
+        return FROM_LAST, 0, t, h, 0, True
+    if gap > options.max_gap:                   # a pause or a jump: do not integrate it
+        t0 = t - options.max_gap - steps * h
+    target = int(math.floor((t - t0) / h + 1e-9))
+    return DYNAMIC, max(target - steps, 0), t0, h, target, False
+
+
+def _readonly(*arrays):
+    for a in arrays:
+        if a is not None:
+            a.flags.writeable = False
+
+
+def update(model: Model, data: Data, positions=None, t=None, options: Options | None = None,
+           meshes: bool = True) -> UpdateResult:
+    """Advance ``data`` to a new posture and return what it gives.
+
+    positions : {joint: rad or m}; joints left out keep their last value.
+    t : s, time of the posture (dynamic mode; None: one internal step after the last).
+    options : :class:`Options` (default: the model's). meshes=False: action lines only.
+    """
+    opt = model.options if options is None else options
+    q, unknown, rejected = model.skeleton.apply_positions(data.q, positions or {})
+    t = _finite_time(t)
+    quasi = opt.mode == "quasi_static"
+    last = data.last
+    if quasi and last is not None and data.q_last is not None \
+            and (data.last_options is opt or data.last_options == opt) \
+            and last.residual <= opt.tolerance and (last.meshes or not meshes) \
+            and np.array_equal(q, data.q_last):
+        return replace(last, t=t, unknown_joints=unknown, rejected_joints=rejected,
+                       recomputed=False)
+    if quasi:
+        start, n_steps, t0, h, steps, reset = QUASI_STATIC, 0, data.t0, data.h, data.steps, False
+    else:
+        start, n_steps, t0, h, steps, reset = _clock(data, t, opt)
+    v_prev = np.zeros_like(data.v) if reset else data.v
+    lines = model.lines
+    ok, iters, bones, x, v, pred, elong, lengths, res = run_line_kernel(
+        model.kernel_args, lines.n_nodes, model.skeleton.n_bones, len(lines.adr), q, data.bones, data.x,
+        v_prev, data.pred, data.dynamic, start, n_steps, h if h is not None else 0.0,
+        opt.tolerance, opt.max_iterations, model.regularisation)
+    if not ok:
+        return _refused(model, data, t, unknown, rejected)
+    arrays = SceneArrays(x, elong, lengths, res, bones)
+    frame_state = framemod.FrameState() if reset else replace(data.frames)
+    with_meshes = meshes and model.meshes.n_vertices > 0
+    if with_meshes:
+        arrays = _meshes(model, arrays, frame_state, opt)
+        if arrays is None:
+            return _refused(model, data, t, unknown, rejected)
+    _readonly(q, x, v, pred, bones, *(getattr(arrays, f) for f in arrays.__dataclass_fields__))
+    worst = float(res.max(initial=0.0))
+    result = UpdateResult(MuscleViews(model.layout, arrays, int(iters), opt.tolerance), t,
+                          int(iters), worst, unknown, rejected, reset,
+                          converged=worst <= opt.tolerance, bones=bones,
+                          bone_names=model.skeleton.bone_names, arrays=arrays,
+                          meshes=meshes)
+    # commit
+    data.q, data.x, data.v, data.pred, data.bones = q, x, v, pred, bones
+    data.t = t if t is not None else data.t
+    data.t0, data.h, data.steps = t0, h, steps
+    data.frames = frame_state
+    data.q_last, data.last, data.last_options = q, result, opt
+    return result
+
+
+def _meshes(model: Model, arrays: SceneArrays, frame_state, opt: Options):
+    """The mesh stage; None when it gives a non-finite number."""
+    mm = model.meshes
+    frames = framemod.node_frames(model.frames, arrays.nodes, arrays.bones, state=frame_state)
+    verts = meshmod.deform_meshes(mm, arrays.nodes, frames, arrays.elongation, opt.volume_rule)
+    vols = meshmod.volumes(mm, verts)
+    if not (kernels._all_finite_within(verts, kernels.MAX_COORDINATE)
+            and np.isfinite(vols).all() and np.isfinite(frames).all()):
+        return None
+    colors = None
+    if opt.strain_colors:
+        colors = meshmod.strain_colors(meshmod.vertex_elongation(mm, arrays.elongation),
+                                       *model.vertex_range)
+    return replace(arrays, frames=frames, vertices=verts, volumes=vols, colors=colors)
+
+
+def _refused(model: Model, data: Data, t, unknown, rejected) -> UpdateResult:
+    """The result of a posture whose numbers cannot be used: the last result (or the
+    rest line), flagged; ``data`` is left as it was, and the next posture is
+    recomputed."""
+    data.q_last = None
+    last = data.last
+    if last is None:
+        rest = model.rest
+        last = UpdateResult(MuscleViews(model.layout, rest, 0, model.options.tolerance), None, 0,
+                            0.0, bones=rest.bones, bone_names=model.skeleton.bone_names,
+                            arrays=rest)
+    return replace(last, t=t, unknown_joints=unknown, rejected_joints=rejected,
+                   recomputed=False, posture_rejected=True)
