@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from scipy.linalg.lapack import dpbsv
 
-from muscle_ros.bench import motion, synthetic_scene_yaml
+from muscle_ros.synthetic import line_scene_yaml, smooth_motion
 from muscle_ros.model import Scene
 from muscle_ros.model import action_line as al
 from muscle_ros.model import fields as fieldmod
@@ -27,13 +27,13 @@ FIELDS = """fields:
 
 @pytest.fixture(scope="module")
 def scene():
-    text = synthetic_scene_yaml(4, nodes=9, with_field=False) + FIELDS
+    text = line_scene_yaml(4, nodes=9, with_field=False) + FIELDS
     sc = Scene.from_yaml(text.replace("skeleton:", "solver: {gravity: [0, 0, -9.81]}\nskeleton:"))
     return sc
 
 
 def postures(sc, n=12):
-    return motion(sc, n * 10, seed=3)[::10]
+    return smooth_motion(sc, n * 10, seed=3)[::10]
 
 
 def test_terms_match_the_reference(scene):
@@ -157,7 +157,7 @@ def test_kinematics_and_behaviours_match_the_reference(scene):
 
 def test_mesh_volumes_match_the_reference():
     from muscle_ros.model import mesh as meshmod
-    sc = Scene.from_yaml(synthetic_scene_yaml(3, nodes=6, with_field=False))
+    sc = Scene.from_yaml(line_scene_yaml(3, nodes=6, with_field=False))
     r = sc.update({"elbow": 1.1})
     verts = np.concatenate([m.vertices for m in r])
     got = sc._volumes(verts)

@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline
 
-from muscle_ros.mesh_bench import synthetic_scene_text
+from muscle_ros.synthetic import mesh_scene_yaml
 from muscle_ros.io.mesh_files import load_mesh, save_mesh
 from muscle_ros.model import Scene
 from muscle_ros.model import mesh as M
@@ -383,7 +383,7 @@ def test_hard_cases_stay_finite_and_watertight(rule):
 # A scene of 10 muscles, >= 20,000 vertices
 # ----------------------------------------------------------------------------
 def scene_text(n_muscles, rings=24, sides=16):
-    return synthetic_scene_text(n_muscles, rings, sides, profiles=("fusiform", "cylinder"))
+    return mesh_scene_yaml(n_muscles, rings, sides, profiles=("fusiform", "cylinder"))
 
 
 def scene_and_meshes(n_muscles, rings=24, sides=16, spline="area"):
