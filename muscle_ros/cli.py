@@ -63,11 +63,19 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .bench import run_bench
-    from .bench import STAGES
+    from .bench import STAGES, run_bench
     stages = STAGES if args.stage == "all" else (args.stage,)
-    run_bench(_resolve_scene(args.scene), postures=args.postures, quick=args.quick,
-              stages=stages)
+    muscles = [m.strip() for m in args.muscles.split(",") if m.strip()] if args.muscles else None
+    try:
+        run_bench(_resolve_scene(args.scene), postures=args.postures, quick=args.quick,
+                  stages=stages, muscles=muscles, motion=args.motion, baseline=args.baseline,
+                  rounds=args.rounds)
+    except SceneError as exc:
+        print(exc, file=sys.stderr)
+        return 1
+    except (OSError, ValueError, KeyError, RuntimeError) as exc:
+        print(f"muscle-ros bench: {exc}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -145,12 +153,25 @@ def main(argv=None) -> int:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
 
-    p = sub.add_parser("bench", help="measure the cost of each stage of an update")
+    p = sub.add_parser("bench", help="measure the cost of each stage of an update",
+                       description="Print what each stage costs, labelled with the machine; "
+                                   "comparisons are ratios measured in the same run.")
     _scene_arg(p)
+    p.add_argument("--stage", default="all",
+                   choices=("all", "lines", "mesh", "markers", "node", "two-process", "accuracy"),
+                   help="which measurements (default all)")
     p.add_argument("--postures", type=int, default=2000, help="postures to time (default 2000)")
+    p.add_argument("--muscles", default=None,
+                   help="comma-separated subset of the scene's muscles (lines, mesh stages)")
+    p.add_argument("--motion", choices=("smooth", "elbow-sweep"), default="smooth",
+                   help="smooth: every joint, slow sines (default); elbow-sweep: the elbow "
+                        "0..130 deg and back in small steps")
+    p.add_argument("--baseline", default=None, metavar="REV",
+                   help="a git revision of this repository (or a checkout directory): time the "
+                        "lines and mesh stages with it too, alternating, and print the ratio")
+    p.add_argument("--rounds", type=int, default=5,
+                   help="alternating rounds with --baseline (default 5)")
     p.add_argument("--quick", action="store_true", help="a short run (for smoke tests)")
-    p.add_argument("--stage", choices=("all", "lines", "mesh", "markers", "node"),
-                   default="all", help="which measurements (default all)")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("render", help="draw the muscles at a posture into a PNG")

@@ -1,4 +1,4 @@
-"""Accuracy of wrapping action lines against exact geodesics (muscle_ros.accuracy).
+"""Accuracy of wrapping action lines against exact geodesics (muscle_ros.bench.accuracy).
 
 (1) The exact lengths against hand cases: the sphere's closed form for opposite
     points, straight chords, the cylinder with no axial separation reducing to the
@@ -11,7 +11,7 @@
 (3) The relaxed line stays outside the obstacle: every node and every segment's
     closest point at a scaled radius >= 1 - 1e-3.
 
-Nothing here asserts timings. ``python -m muscle_ros.accuracy`` prints the full table.
+Nothing here asserts timings. ``muscle-ros bench --stage accuracy`` prints the full table.
 """
 import math
 
@@ -19,9 +19,10 @@ import numpy as np
 import pytest
 from scipy.special import ellipeinc
 
-from muscle_ros.accuracy import (DEFAULT_NODES, NODE_COUNTS, SHAPES, WRAPS_DEG,
-                                 geodesic_length_cylinder, geodesic_length_ellipse_plane,
-                                 geodesic_length_sphere, run_sweep, wrap_case, wrap_scene_yaml)
+from muscle_ros.bench.accuracy import (DEFAULT_NODES, NODE_COUNTS, SHAPES, WRAPS_DEG,
+                                       geodesic_length_cylinder, geodesic_length_ellipse_plane,
+                                       geodesic_length_sphere, run_sweep, wrap_case,
+                                       wrap_scene_yaml)
 from muscle_ros.model import Scene
 
 RNG = np.random.default_rng(20240611)
@@ -310,7 +311,7 @@ def test_ellipsoid_line_returns_to_the_symmetry_plane():
     for tilt in (0.005, 0.02, 0.04):        # m, up to half the perpendicular radius
         scene = Scene.from_yaml(wrap_scene_yaml("ellipsoid", DEFAULT_NODES, case=case,
                                                 tilt=tilt))
-        x = scene.rest_nodes
+        x = scene.model.rest_nodes
         assert np.abs(x[:, 2]).max() < 1e-9, f"tilt {tilt}: max |z| {np.abs(x[:, 2]).max()}"
         length = np.linalg.norm(np.diff(x, axis=0), axis=1).sum()
         assert 0 < (length - exact) / exact < 5e-3

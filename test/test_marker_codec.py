@@ -25,7 +25,7 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray, MeshFile, UVCoordinate
 
 from muscle_ros.ros import marker_codec as mc
-from muscle_ros.ros.marker_bench import benchmark
+from muscle_ros.bench.markers import benchmark
 from muscle_ros.ros.marker_codec import (
     TriangleListEncoder,
     decode_marker_array_points,

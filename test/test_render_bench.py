@@ -1,17 +1,19 @@
 """`muscle-ros render` draws a PNG; `muscle-ros bench` runs and prints its figures."""
 import struct
 
+import numpy as np
 import pytest
 
-from muscle_ros.bench import run_bench, synthetic_scene_yaml
+from muscle_ros.bench import run_bench
 from muscle_ros.cli import main
 from muscle_ros.render import parse_pose
+from muscle_ros.synthetic import line_scene_yaml
 
 
 @pytest.fixture
 def scene_file(tmp_path):
     p = tmp_path / "scene.yaml"
-    p.write_text(synthetic_scene_yaml(3, nodes=6))
+    p.write_text(line_scene_yaml(3, nodes=6))
     return p
 
 
@@ -43,10 +45,16 @@ def test_parse_pose_degrees_and_radians():
     assert parse_pose("a=90deg, b=0.5") == pytest.approx({"a": 1.5707963267948966, "b": 0.5})
 
 
-def test_bench_runs_and_reports_every_stage_of_the_action_line(scene_file):
+def test_bench_lines_reports_the_update_cost_and_its_scaling(scene_file):
     lines = []
-    run_bench(str(scene_file), postures=30, quick=True, out=lines.append, stages=("lines",))
+    res = run_bench(str(scene_file), postures=30, quick=True, out=lines.append,
+                    stages=("lines",))
     text = "\n".join(lines)
-    for stage in ("kinematics", "behaviours", "fields", "solve", "total", "machine:"):
-        assert stage in text
-    assert "scaling" in text
+    assert text.startswith("machine: ") and "cores" in text and "numpy" in text
+    for words in ("Scene.update, meshes=False", "per posture median", "p10", "p90",
+                  "Newton iterations per posture", "scaling"):
+        assert words in text
+    assert "OpenSim" not in text and "MuJoCo" not in text      # never quoted, only measured
+    u = res["lines"]["seconds"]
+    assert u.shape == (30,) and np.isfinite(u).all() and (u > 0).all()
+    assert [n for n, _, _ in res["lines"]["scaling"]] == [1, 5]

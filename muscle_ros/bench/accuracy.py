@@ -1,4 +1,4 @@
-"""Accuracy of the action line against exact wrapping lengths.
+"""Stage ``accuracy``: the action line against exact wrapping lengths.
 
 A muscle's action line is a chain of nodes: the end nodes are fixed to bones, the
 inner nodes relax to the equilibrium of the belly springs and the force fields. Around
@@ -11,11 +11,11 @@ the two end points that avoids the obstacle's interior. This module gives
   (:func:`geodesic_length_cylinder`) and an ellipsoid in its symmetry plane
   (:func:`geodesic_length_ellipse_plane`);
 - one-muscle test scenes around each obstacle (:func:`wrap_case`,
-  :func:`wrap_scene_yaml`) with the end swept by a revolute joint about the
-  obstacle's axis;
+  :func:`wrap_scene_yaml`, written by :func:`muscle_ros.synthetic.obstacle_scene_yaml`)
+  with the end swept by a revolute joint about the obstacle's axis;
 - :func:`error_table`, the relative length error ``(simulated - exact) / exact``
   by shape and node count over a sweep of wrap angles, with Newton iterations and a
-  solver-tolerance sweep. ``python -m muscle_ros.accuracy`` prints it.
+  solver-tolerance sweep. ``muscle-ros bench --stage accuracy`` prints it.
 
 What it shows (field strength 1e6 N/m, influence 2e-5 m):
 
@@ -27,10 +27,14 @@ What it shows (field strength 1e6 N/m, influence 2e-5 m):
   up to 120 deg on the sphere (0.26 %), the cylinder (0.20 %) and round the sharp end
   of the ellipsoid (0.44 %); 12 nodes are not enough there (0.78 %), 24 give 0.22 %;
 - the solver's left-over error is negligible for the length (below 2e-6 relative at
-  any tolerance <= 1e-2), but see the convergence note in ``test/test_geodesic.py``.
+  any tolerance <= 1e-2; ``test_length_barely_depends_on_the_solver_tolerance`` in
+  ``test/test_geodesic.py`` checks 1e-5 between tolerances 1e-2 and 1e-6), and every
+  update of the sweeps reaches the default tolerance
+  (``test_every_update_reaches_the_default_tolerance``; the table's ``conv`` column).
 
 Units: metres, radians (degrees only where a name says ``_deg``), newtons.
-Everything here is numpy/scipy; the simulation goes through :class:`muscle_ros.model.Scene`.
+Everything here is numpy/scipy; the simulation goes through :class:`muscle_ros.Scene`
+(``from_yaml``, ``set_options``, ``update`` and its results only).
 """
 from __future__ import annotations
 
@@ -41,10 +45,12 @@ import numpy as np
 from scipy.optimize import brentq
 from scipy.spatial import ConvexHull
 
+from ..synthetic import obstacle_scene_yaml
+
 SHAPES = ("sphere", "cylinder", "ellipsoid")
 #: node count (ends included) recommended for wrapping lines: worst relative length
 #: error below 0.5 % for wraps up to 120 deg on all three shapes (the ellipsoid's sharp
-#: end is the hardest, 0.44 %); see ``python -m muscle_ros.accuracy``
+#: end is the hardest, 0.44 %); see ``muscle-ros bench --stage accuracy``
 DEFAULT_NODES = 16
 NODE_COUNTS = (4, 6, 8, 12, 16, 24, 32)
 WRAPS_DEG = tuple(float(w) for w in np.linspace(30.0, 120.0, 7))
@@ -423,20 +429,6 @@ def wrap_case(shape: str, rest_wrap_deg: float = 15.0) -> WrapCase:
     return case
 
 
-def _f(x) -> str:
-    """A float in a form YAML 1.1 reads as a number (full precision; '1e-05' would be
-    read as text: the mantissa needs a dot)."""
-    text = repr(float(x))
-    if "e" in text and "." not in text:
-        mant, exp = text.split("e")
-        text = f"{mant}.0e{exp}"
-    return text
-
-
-def _v(x) -> str:
-    return "[" + ", ".join(_f(c) for c in x) + "]"
-
-
 def _scaled(case: WrapCase, x):
     """Scaled coordinates (N, 3) and the mask of their radial components: sphere and
     ellipsoid ``(x - c) / radii`` (all three radial); cylinder ``(x/r, y/r, z)``."""
@@ -510,40 +502,9 @@ def wrap_scene_yaml(shape: str, n_nodes: int, *, strength: float = 1e6,
     x = _initial_nodes(case, n_nodes, influence)
     if tilt:
         x[1:-1, 2] += tilt * np.sin(np.linspace(0, math.pi, n_nodes)[1:-1])
-    lines = [
-        "frame_id: world",
-        "skeleton:",
-        "  bones: [base, end]",
-        "  joints:",
-        f"    - name: {case.joint}",
-        "      type: revolute",
-        "      parent: base",
-        "      child: end",
-        f"      origin: {{xyz: {_v(case.centre)}}}",
-        "      axis: [0, 0, 1]",
-        "muscles:",
-        "  - name: wrap",
-        "    nodes:",
-    ]
-    for i, p in enumerate(x):
-        bone = "end" if i == n_nodes - 1 else "base"
-        lines.append(f"      - {{position: {_v(p)}, bone: {bone}}}")
-    lines += ["fields:", f"  - name: {shape}", "    effect: repel", "    bone: base",
-              f"    centre: {_v(case.centre)}"]
-    if shape == "cylinder":
-        lines += ["    shape: capsule", f"    radius: {_f(case.radii[0])}",
-                  f"    half_length: {_f(case.radii[2])}"]
-    else:
-        lines += ["    shape: ellipsoid", f"    radii: {_v(case.radii)}"]
-    lines += [f"    strength: {_f(strength)}", f"    influence: {_f(influence)}"]
-    solver = []
-    if tolerance is not None:
-        solver.append(f"  tolerance: {_f(tolerance)}")
-    if max_iterations is not None:
-        solver.append(f"  max_iterations: {int(max_iterations)}")
-    if solver:
-        lines += ["solver:"] + solver
-    return "\n".join(lines) + "\n"
+    return obstacle_scene_yaml(shape, case.centre, case.radii, x, strength=strength,
+                               influence=influence, tolerance=tolerance,
+                               max_iterations=max_iterations, joint=case.joint)
 
 
 # ----------------------------------------------------------------------------
@@ -570,8 +531,6 @@ class Sweep:
     iterations: np.ndarray
     residual: np.ndarray
     clearance: np.ndarray
-    rest_iterations: int = 0
-    rest_residual: float = 0.0
 
     @property
     def mean_error(self) -> float:
@@ -599,15 +558,15 @@ def run_sweep(shape: str, n_nodes: int, *, tolerance: float | None = None,
     """Build the wrap scene, update it through the sweep (in order, each update warm
     started from the last) and compare each relaxed length with the geodesic.
     ``tolerance`` / ``max_iterations``: solver settings (None: the scene defaults)."""
-    from .model import Scene
+    from ..scene import Scene
 
     case = case or wrap_case(shape)
     scene = Scene.from_yaml(wrap_scene_yaml(shape, n_nodes, strength=strength,
                                             influence=influence, case=case))
     if tolerance is not None:
-        scene.solver.tolerance = float(tolerance)
+        scene.set_options(tolerance=float(tolerance))
     if max_iterations is not None:
-        scene.solver.max_iterations = int(max_iterations)
+        scene.set_options(max_iterations=int(max_iterations))
     rows = []
     for w in wraps_deg:
         q = case.q_for_wrap(w)
@@ -616,9 +575,9 @@ def run_sweep(shape: str, n_nodes: int, *, tolerance: float | None = None,
         rows.append((w, exact, m.length, (m.length - exact) / exact, m.iterations, m.residual,
                      case.clearance(m.nodes)))
     cols = [np.array(c, dtype=np.float64) for c in zip(*rows)]
-    return Sweep(shape, n_nodes, scene.solver.tolerance, scene.solver.max_iterations,
-                 cols[0], cols[1], cols[2], cols[3], cols[4].astype(int), cols[5], cols[6],
-                 int(scene.rest_iterations), float(scene.rest_residual))
+    opts = scene.options
+    return Sweep(shape, n_nodes, opts.tolerance, opts.max_iterations,
+                 cols[0], cols[1], cols[2], cols[3], cols[4].astype(int), cols[5], cols[6])
 
 
 def error_table(shapes=SHAPES, node_counts=NODE_COUNTS, tolerances=TOLERANCES,
@@ -688,5 +647,15 @@ def format_error_table(table: dict) -> str:
     return "\n".join(out)
 
 
-if __name__ == "__main__":
-    print(format_error_table(error_table()))
+def run(quick: bool = False, out=print) -> dict:
+    """Print the stage's table through ``out``; return it. ``quick``: two node counts,
+    one tolerance, three wraps (a smoke run; the figures are then coarse)."""
+    if quick:
+        table = error_table(node_counts=(8, DEFAULT_NODES), tolerances=(1e-2,),
+                            wraps_deg=WRAPS_DEG[::3])
+    else:
+        table = error_table()
+    out("\naccuracy of wrapping action lines against exact geodesic lengths:")
+    for line in format_error_table(table).splitlines():
+        out("  " + line)
+    return table

@@ -1,6 +1,6 @@
-"""End to end with the node in its own process: ``python -m muscle_ros.ros.two_process_bench``.
+"""Stage ``two-process``: end to end with the node in its own process.
 
-:mod:`.node_bench` runs node and probe in one process, where they share the GIL;
+The ``node`` stage (:mod:`.node`) runs node and probe in one process, where they share the GIL;
 this runs ``muscle_node`` as a child process (as in a deployment, where RViz or
 a recorder is another process) and measures, from a probe in this process,
 JointState published -> all Markers (optionally) and the diagnostics received:
@@ -8,7 +8,6 @@ closed-loop updates/s and latency median / 99th percentile. Prints; asserts noth
 """
 from __future__ import annotations
 
-import argparse
 import os
 import random
 import signal
@@ -32,9 +31,9 @@ def measure(scene_file: str, markers: bool, updates: int = 300, warmup: int = 30
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
 
-    from ..model import Scene
-    from .demo import demo_motion
-    from .node_bench import CompletionProbe
+    from ..ros.demo import demo_motion
+    from ..scene import Scene
+    from .node import CompletionProbe
 
     scene_file = os.path.abspath(scene_file)
     child = subprocess.Popen([sys.executable, "-m", "muscle_ros.ros.node", "--ros-args",
@@ -98,24 +97,16 @@ def measure(scene_file: str, markers: bool, updates: int = 300, warmup: int = 30
     return out
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m muscle_ros.ros.two_process_bench",
-                                description=__doc__.split("\n\n")[0])
-    p.add_argument("scene", nargs="?", default=None, help="scene (default: the bundled arm)")
-    p.add_argument("--updates", type=int, default=300)
-    args = p.parse_args(argv)
-    from ..bench import machine
-    from ..model import bundled_scene_path
-    scene = args.scene or bundled_scene_path()
-    print(f"machine: {machine()}")
+def run(scene_path: str, quick: bool = False, out=print) -> list[dict]:
+    """Print the stage's figures through ``out``; return them."""
+    from .node import ros_description
+    out(f"\nend to end, node in its own process (ros: {ros_description()}):")
+    res = []
     for markers in (True, False):
-        r = measure(scene, markers, updates=args.updates)
+        r = measure(scene_path, markers, updates=40 if quick else 300, warmup=5 if quick else 30)
+        res.append(r)
         what = "markers + diagnostics" if markers else "diagnostics only"
-        print(f"  {what}, node in its own process: {r['muscles']} muscles, closed loop "
-              f"{r['rate']:.0f} updates/s, latency median {r['median_ms']:.2f} ms, p99 "
-              f"{r['p99_ms']:.2f} ms (max {r['max_ms']:.0f}), {r['lost']} timed out")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+        out(f"  {what}: {r['muscles']} muscles, closed loop {r['rate']:.0f} updates/s, "
+            f"latency median {r['median_ms']:.2f} ms, p99 {r['p99_ms']:.2f} ms "
+            f"(max {r['max_ms']:.0f}), {r['lost']} timed out")
+    return res

@@ -1,5 +1,5 @@
-"""Side-by-side timing: rclpy message objects vs. :mod:`marker_codec` for one
-TRIANGLE_LIST marker with per-vertex colours.
+"""Stage ``markers``: rclpy message objects against :mod:`muscle_ros.ros.marker_codec`
+for one TRIANGLE_LIST marker with per-vertex colours, side by side in the same run.
 
 (a) what a node would do without the codec: one ``geometry_msgs/Point`` and
 one ``std_msgs/ColorRGBA`` per vertex in a ``visualization_msgs/Marker``,
@@ -95,6 +95,11 @@ def benchmark(n_points: int = 30000, repeats: int = 7, seed: int = 0) -> dict:
     }
 
 
-if __name__ == "__main__":  # python -m muscle_ros.ros.marker_bench
-    for k, v in benchmark().items():
-        print(f"{k:>18}: {v:.6g}" if isinstance(v, float) else f"{k:>18}: {v}")
+def run(n_points: int = 30000, repeats: int = 9, out=print) -> dict:
+    """Print the stage's figures through ``out``; return them."""
+    r = benchmark(n_points=n_points, repeats=repeats)
+    out(f"\nMarker encoding, {r['n_points']} points with colours ({r['bytes']} bytes), median of "
+        f"{r['repeats']}, alternating: rclpy objects {r['rclpy_build_s'] * 1e3:.1f} ms + "
+        f"serialize_message {r['rclpy_serialize_s'] * 1e3:.1f} ms = {r['rclpy_s'] * 1e3:.1f} ms; "
+        f"numpy CDR encoder {r['codec_s'] * 1e3:.2f} ms: ratio rclpy / codec {r['ratio']:.0f}x")
+    return r

@@ -1,4 +1,5 @@
-"""End-to-end cost of the node: JointState received -> every Marker and diagnostics out.
+"""Stage ``node``: end-to-end cost of the node, JointState received -> every Marker and
+diagnostics out.
 
 What it is for: the figure a user of the node sees, measured inside one
 process on an isolated domain. A driver node publishes JointState and a probe
@@ -17,13 +18,12 @@ Two measurements per configuration:
 Configurations: with a marker subscriber (meshes and Markers built and
 published) and without (action lines and diagnostics only).
 
-    python -m muscle_ros.ros.node_bench [SCENE] [--updates 500] [--flood 3]
+    muscle-ros bench [SCENE] --stage node
 
-Prints the machine and the figures; asserts nothing.
+Prints the ROS set-up and the figures; asserts nothing.
 """
 from __future__ import annotations
 
-import argparse
 import os
 import platform
 import random
@@ -34,13 +34,11 @@ import time
 
 import numpy as np
 
-__all__ = ["run_node_bench", "machine_description", "main"]
+__all__ = ["run_node_bench", "ros_description", "CompletionProbe", "run"]
 
 
-def machine_description() -> str:
-    """CPU model, cores, Python, rclpy, RMW: one line."""
-    from ..bench import machine
-    cpu = machine().split(", Python")[0]
+def ros_description() -> str:
+    """The ROS side of the machine label: OS kernel, rclpy version, RMW: one line."""
     try:
         from importlib.metadata import version
         rclpy_v = version("ros-jazzy-rclpy")
@@ -51,10 +49,7 @@ def machine_description() -> str:
         rmw = get_rmw_implementation_identifier()
     except Exception:                               # noqa: BLE001
         rmw = os.environ.get("RMW_IMPLEMENTATION", "?")
-    from ..model import kernels
-    return (f"{cpu}, {platform.system()} {platform.release()}, "
-            f"Python {platform.python_version()}, rclpy {rclpy_v}, {rmw}, "
-            f"numba kernels {'on' if kernels.AVAILABLE else 'off'}")
+    return f"{platform.system()} {platform.release()}, rclpy {rclpy_v}, {rmw}"
 
 
 def _stamp_of(data: bytes) -> tuple[int, int]:
@@ -122,8 +117,8 @@ def _measure(scene_file, scene_yaml, markers: bool, updates: int, warmup: int,
     from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import JointState
 
-    from .demo import demo_motion
-    from .node import MuscleNode
+    from ..ros.demo import demo_motion
+    from ..ros.node import MuscleNode
 
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
@@ -151,7 +146,7 @@ def _measure(scene_file, scene_yaml, markers: bool, updates: int, warmup: int,
     try:
         deadline = time.monotonic() + 20.0
         while pub.get_subscription_count() == 0 or (
-                markers and node._marker_pub.get_subscription_count() == 0):
+                markers and node.count_subscribers("muscle_markers") == 0):
             if time.monotonic() > deadline:
                 raise RuntimeError("the node and the probe never matched")
             time.sleep(0.01)
@@ -226,10 +221,10 @@ def run_node_bench(scene_file: str | None = None, scene_yaml: str | None = None,
     if domain_id is None:
         domain_id = random.randint(1, 200)
     if not scene_file and not scene_yaml:
-        from ..model import bundled_scene_path
+        from ..scene import bundled_scene_path
         scene_file = bundled_scene_path()
     label = os.path.basename(scene_file) if scene_file and not scene_yaml else "scene_yaml"
-    stream.write(f"machine: {machine_description()}\n")
+    stream.write(f"ros: {ros_description()}\n")
     stream.write(f"scene: {label}; {updates} closed-loop updates after {warmup} warm-up, "
                  f"{flood_sec:.0f} s flood\n")
     results = []
@@ -247,18 +242,14 @@ def run_node_bench(scene_file: str | None = None, scene_yaml: str | None = None,
     return results
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m muscle_ros.ros.node_bench",
-                                description=__doc__.split("\n\n")[0])
-    p.add_argument("scene", nargs="?", default=None,
-                   help="scene YAML file (default: the bundled arm scene)")
-    p.add_argument("--updates", type=int, default=500, help="closed-loop updates (default 500)")
-    p.add_argument("--warmup", type=int, default=50, help="updates not timed (default 50)")
-    p.add_argument("--flood", type=float, default=3.0, help="flood duration, s (default 3)")
-    args = p.parse_args(argv)
-    run_node_bench(args.scene, updates=args.updates, warmup=args.warmup, flood_sec=args.flood)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+def run(scene_path: str, quick: bool = False, out=print) -> list[dict]:
+    """Print the stage's figures through ``out`` (indented); return them."""
+    import io
+    buf = io.StringIO()
+    res = run_node_bench(scene_path, updates=60 if quick else 500, warmup=10 if quick else 50,
+                         flood_sec=1.0 if quick else 3.0, stream=buf)
+    out("\nend to end, node and probe in one process (JointState in -> all Markers and "
+        "diagnostics out):")
+    for line in buf.getvalue().splitlines():
+        out("  " + line)
+    return res
