@@ -599,7 +599,7 @@ def run_sweep(shape: str, n_nodes: int, *, tolerance: float | None = None,
     """Build the wrap scene, update it through the sweep (in order, each update warm
     started from the last) and compare each relaxed length with the geodesic.
     ``tolerance`` / ``max_iterations``: solver settings (None: the scene defaults)."""
-    from .model import Scene
+    from .scene import Scene
 
     case = case or wrap_case(shape)
     scene = Scene.from_yaml(wrap_scene_yaml(shape, n_nodes, strength=strength,

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from .model import Scene
+from .scene import Scene
 from .model import action_line as al
 from .model import fields as fieldmod
 

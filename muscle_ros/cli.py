@@ -1,7 +1,8 @@
 """The ``muscle-ros`` command: check, eval, bench, demo, node.
 
-Each subcommand is a thin wrapper over the core (``muscle_ros.model``) or the
-ROS glue (``muscle_ros.ros``); ROS is imported only by the subcommands that need it.
+Each subcommand is a thin wrapper over the scene (``muscle_ros.Scene``: the core
+``muscle_ros.model`` with the file adapters ``muscle_ros.io``) or the ROS glue
+(``muscle_ros.ros``); ROS is imported only by the subcommands that need it.
 """
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import os
 import sys
 
 from .model.errors import SceneError
+from .model.spec import SOLVER_MODES
 
 
 def _scene_arg(p: argparse.ArgumentParser):
@@ -18,12 +20,12 @@ def _scene_arg(p: argparse.ArgumentParser):
 
 
 def _resolve_scene(path):
-    from .model import bundled_scene_path
+    from .io.bundled import bundled_scene_path
     return path or bundled_scene_path()
 
 
 def cmd_check(args) -> int:
-    from .model.scene_file import load_scene_file
+    from .io.scene_file import load_scene_file
     from .summary import scene_summary
     try:
         path = _resolve_scene(args.scene)
@@ -72,7 +74,7 @@ def cmd_bench(args) -> int:
 
 
 def cmd_render(args) -> int:
-    from .model import Scene
+    from .scene import Scene
     from .render import VIEWS, parse_pose, render
     try:
         pose = parse_pose(args.pose)
@@ -132,7 +134,7 @@ def main(argv=None) -> int:
     _scene_arg(p)
     p.add_argument("--motion", required=True, help="input motion CSV")
     p.add_argument("--out", required=True, help="output CSV")
-    p.add_argument("--mode", choices=("quasi_static", "dynamic"), default=None,
+    p.add_argument("--mode", choices=SOLVER_MODES, default=None,
                    help="override the scene's solver mode")
     p.add_argument("--rate", type=float, default=30.0,
                    help="posture rate (Hz) when the motion has no 't' column (default 30)")

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .model import Scene
+from .scene import Scene
 
 
 def read_motion(path: str, joint_names, rate: float = 30.0):
@@ -50,7 +50,7 @@ def evaluate_motion(scene_path, motion_path, out_path, mode=None, rate=30.0, pro
     """Run every posture of a motion through the scene and write the per-muscle CSV."""
     scene = Scene.from_file(scene_path)
     if mode is not None:
-        scene.solver.mode = mode
+        scene.set_options(mode=mode)
     t, names, values = read_motion(motion_path, scene.joint_names, rate)
     rows = range(len(t))
     if progress:

@@ -21,10 +21,10 @@ from types import SimpleNamespace
 import numpy as np
 import scipy.sparse as sp
 
-from .model import Scene
+from .scene import Scene
 from .model import mesh as M
 from .model.frames import FrameState, compile_frames, node_frames, transport
-from .model.scene_file import MeshSpec
+from .model.spec import MeshSpec
 from .model.transforms import axis_angle_matrix, invert
 
 HEAD = """

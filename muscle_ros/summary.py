@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model.scene_file import SceneSpec
+from .model.spec import SceneSpec
 
 
 def scene_summary(spec: SceneSpec, path: str | None = None) -> str:

@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 
 from muscle_ros.model import action_line as al
 from muscle_ros.model import fields as fieldmod
-from muscle_ros.model.scene import Scene
+from muscle_ros import Scene
 
 G = np.array([0.0, 0.0, -9.81])
 

@@ -2,7 +2,7 @@
 import os
 import re
 
-from muscle_ros.model import Scene
+from muscle_ros import Scene
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

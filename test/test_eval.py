@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from muscle_ros.cli import main
-from muscle_ros.model import Scene
+from muscle_ros import Scene
 
 SCENE = textwrap.dedent("""
     skeleton:

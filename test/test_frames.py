@@ -12,7 +12,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from muscle_ros.model import Scene
+from muscle_ros import Scene
 from muscle_ros.model.frames import (
     END_FREE, FOLD_EPS, FrameState, compile_frames, frame_angle, min_rotation, node_frames,
     rotate_min, transport, wrap_angle)

@@ -22,7 +22,7 @@ from scipy.special import ellipeinc
 from muscle_ros.accuracy import (DEFAULT_NODES, NODE_COUNTS, SHAPES, WRAPS_DEG,
                                  geodesic_length_cylinder, geodesic_length_ellipse_plane,
                                  geodesic_length_sphere, run_sweep, wrap_case, wrap_scene_yaml)
-from muscle_ros.model import Scene
+from muscle_ros import Scene
 
 RNG = np.random.default_rng(20240611)
 

@@ -4,7 +4,7 @@ import pytest
 from scipy.linalg.lapack import dpbsv
 
 from muscle_ros.bench import motion, synthetic_scene_yaml
-from muscle_ros.model import Scene
+from muscle_ros import Scene
 from muscle_ros.model import action_line as al
 from muscle_ros.model import fields as fieldmod
 from muscle_ros.model import kernels

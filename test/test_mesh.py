@@ -18,10 +18,10 @@ from scipy.interpolate import CubicSpline
 
 from muscle_ros.mesh_bench import synthetic_scene_text
 from muscle_ros.io.mesh_files import load_mesh, save_mesh
-from muscle_ros.model import Scene
+from muscle_ros import Scene
 from muscle_ros.model import mesh as M
 from muscle_ros.model.frames import compile_frames, node_frames
-from muscle_ros.model.scene_file import MeshSpec
+from muscle_ros.model.spec import MeshSpec
 from muscle_ros.model.transforms import axis_angle_matrix
 
 IDENTITY = np.eye(4)[None]
@@ -161,7 +161,8 @@ def test_load_mesh_merges_and_orients(tmp_path, ext):
     assert M.is_closed(lt)
     assert M.signed_volume(lv, lt)[0] == pytest.approx(m.mm.rest_volume[0], rel=1e-6)
     # bound from the file, it reproduces itself at rest
-    mm = M.compile_meshes(m.lm, m.x, m.fm.rest_frames, [MeshSpec(None, file=str(path))])
+    mm = M.compile_meshes(m.lm, m.x, m.fm.rest_frames,
+                          [MeshSpec(None, file=str(path), vertices=lv, triangles=lt)])
     f = node_frames(m.fm, m.x, m.bones)
     out = M.deform_meshes(mm, m.x, f, np.ones(3))
     np.testing.assert_allclose(out, mm.rest_vertices, atol=1e-12)

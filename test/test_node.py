@@ -491,7 +491,7 @@ def test_scene_yaml_takes_precedence_and_bundled_default(ros, tmp_path):
     node = ros.start_muscle_node(scene_file=str(other))
     assert "slider" in node.scene.muscle_names
     ros.remove(node)
-    from muscle_ros.model import bundled_scene_path
+    from muscle_ros.io.bundled import bundled_scene_path
     try:
         bundled_scene_path()
     except FileNotFoundError:
@@ -593,7 +593,7 @@ def test_msgdef_from_introspection_decodes_like_the_msg_files():
 
 def test_published_markers_are_the_core_meshes_field_by_field(ros):
     """Every published field decoded with rclpy equals what the core computed."""
-    from muscle_ros.model import Scene
+    from muscle_ros import Scene
     node, mrec, drec = started(ros)
     pose = {"elbow_flexion": 0.9, "shoulder_abduction": 0.4}
     ros.send(drec, pose, 60.5)

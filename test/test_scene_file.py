@@ -18,9 +18,10 @@ from textwrap import dedent, indent
 import numpy as np
 import pytest
 
+from muscle_ros.io.mesh_files import save_mesh
+from muscle_ros.io.scene_file import load_scene_file, load_scene_text, read_scene
 from muscle_ros.model.errors import Problem, SceneError, suggest
-from muscle_ros.model.scene_file import (
-    MeshSpec, SegmentSpec, SolverSpec, load_scene_file, load_scene_text, read_scene)
+from muscle_ros.model.spec import MeshSpec, SegmentSpec, SolverSpec
 
 KINDS = {"unknown_key", "missing_key", "type", "value", "reference", "duplicate", "length",
          "syntax", "structure", "file"}
@@ -85,6 +86,16 @@ def node_scene(node: str) -> str:
     body = BICEPS.replace("{position: [0.0, -0.2, 0.20], bone: humerus}", node)
     assert body != BICEPS
     return scene(SKELETON, muscles(body, BRACHIALIS))
+
+
+#: A closed tetrahedron (outward triangles) near the biceps line, for mesh files.
+TETRA_V = np.array([[0.0, -0.2, 0.4], [0.02, -0.2, 0.0], [-0.01, -0.18, 0.0], [-0.01, -0.22, 0.0]])
+TETRA_T = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+
+
+def write_mesh(path) -> None:
+    """Write the tetrahedron to ``path`` (format from the extension)."""
+    save_mesh(path, TETRA_V, TETRA_T)
 
 
 def muscle_scene(extra: str, body: str = BICEPS) -> str:
@@ -696,12 +707,49 @@ def test_mesh_file_with_wrong_extension(tmp_path, name):
 @pytest.mark.parametrize("name", ["biceps.obj", "meshes/biceps.STL", "biceps.ply"])
 def test_mesh_file_is_resolved_against_base_dir(tmp_path, name):
     (tmp_path / "meshes").mkdir()
-    (tmp_path / name).write_text("# mesh\n")
+    write_mesh(tmp_path / name)
     mesh = load_scene_text(muscle_scene(f"mesh: {{file: {name}, rings: 8}}\n"),
                            base_dir=str(tmp_path)).muscles[0].mesh
     assert mesh.profile is None
     assert mesh.file == str(tmp_path / name) and pathlib.Path(mesh.file).is_absolute()
     assert (mesh.rings, mesh.sides) == (8, 16)
+
+
+def test_mesh_file_arrays_are_loaded_by_the_reader(tmp_path):
+    """The reader fills the spec with the mesh's arrays; the core compiles them without
+    opening the file again (it is gone when the scene is built)."""
+    from muscle_ros.model.scene import Scene as CoreScene
+    write_mesh(tmp_path / "biceps.stl")
+    spec = load_scene_text(muscle_scene("mesh: {file: biceps.stl}\n"), base_dir=str(tmp_path))
+    mesh = spec.muscles[0].mesh
+    assert mesh.vertices.shape == (4, 3) and mesh.vertices.dtype == np.float64
+    assert mesh.triangles.shape == (4, 3) and mesh.triangles.dtype.kind == "i"
+    np.testing.assert_allclose(np.sort(mesh.vertices, axis=0), np.sort(TETRA_V, axis=0))
+    assert not mesh.vertices.flags.writeable
+    (tmp_path / "biceps.stl").unlink()
+    scene = CoreScene(spec)
+    assert scene.model.meshes.vert_num[0] == 4 and scene.model.meshes.closed[0]
+
+
+@pytest.mark.parametrize("name, content, words", [
+    ("biceps.stl", "not a mesh\n", "cannot use mesh file 'biceps.stl'"),
+    ("biceps.obj", "# a comment and no faces\n", "no triangles"),
+    ("biceps.obj", "v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n", "non-finite"),
+])
+def test_unusable_mesh_file_is_a_problem_at_its_path(tmp_path, name, content, words):
+    (tmp_path / name).write_text(content)
+    expect(muscle_scene(f"mesh: {{file: {name}}}\n"), f"{MESH}.file", "file",
+           "cannot use mesh file", words, base_dir=str(tmp_path))
+
+
+def test_core_refuses_a_mesh_file_spec_without_arrays():
+    """A MeshSpec naming a file but carrying no arrays (not read through io) is refused
+    with the reason, not opened by the core."""
+    spec = load_scene_text(scene())
+    spec.muscles[0].mesh = MeshSpec(None, file="/nowhere/biceps.obj")
+    from muscle_ros.model.scene import Scene as CoreScene
+    with pytest.raises(ValueError, match="was not loaded"):
+        CoreScene(spec)
 
 
 def test_mesh_values_are_read():
@@ -1037,7 +1085,7 @@ def test_load_scene_file_directory(tmp_path):
 
 def test_load_scene_file_resolves_relative_paths_against_its_folder(tmp_path, monkeypatch):
     (tmp_path / "scenes" / "meshes").mkdir(parents=True)
-    (tmp_path / "scenes" / "meshes" / "biceps.obj").write_text("# mesh\n")
+    write_mesh(tmp_path / "scenes" / "meshes" / "biceps.obj")
     (tmp_path / "scenes" / "arm.yaml").write_text(
         muscle_scene("mesh: {file: meshes/biceps.obj}\n"), encoding="utf-8")
     monkeypatch.chdir(tmp_path)               # the scene's folder, not the cwd, is the base

@@ -3,7 +3,7 @@ import textwrap
 
 import numpy as np
 
-from muscle_ros.model import Scene
+from muscle_ros import Scene
 
 SCENE = textwrap.dedent("""
     skeleton:

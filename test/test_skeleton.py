@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from muscle_ros.io.urdf import skeleton_from_urdf
-from muscle_ros.model.scene_file import load_scene_text
+from muscle_ros.io.scene_file import load_scene_text
 from muscle_ros.model.skeleton import JointPositions, Skeleton
 
 HERE = os.path.dirname(os.path.abspath(__file__))

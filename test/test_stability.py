@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from muscle_ros.model import action_line as al
 from muscle_ros.model import fields as fieldmod
-from muscle_ros.model.scene import Scene
+from muscle_ros import Scene
 
 G = [0.0, 0.0, -9.81]
 

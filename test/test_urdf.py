@@ -17,7 +17,8 @@ from hypothesis import strategies as st
 
 from muscle_ros.io.urdf import UrdfError, skeleton_from_urdf
 from muscle_ros.model.errors import SceneError
-from muscle_ros.model.scene_file import JointSpec, SkeletonSpec, load_scene_file, load_scene_text
+from muscle_ros.io.scene_file import load_scene_file, load_scene_text
+from muscle_ros.model.spec import JointSpec, SkeletonSpec
 
 DATA = pathlib.Path(__file__).resolve().parent / "data"
 ARM_FILE = DATA / "arm_3dof.urdf"

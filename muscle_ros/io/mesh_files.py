@@ -18,7 +18,19 @@ import os
 
 import numpy as np
 
+__all__ = ["FORMATS", "MeshFileError", "load_mesh", "save_mesh"]
+
+#: File name extensions (lower case) of the mesh formats read and written.
 FORMATS = (".obj", ".stl", ".ply")
+
+
+class MeshFileError(ValueError):
+    """A mesh file that cannot be used. ``str(err)`` names the file; ``detail`` is the
+    reason alone (for messages that already say which file), ``path`` the file."""
+
+    def __init__(self, path: str, detail: str):
+        self.path, self.detail = path, detail
+        super().__init__(f"mesh file '{path}': {detail}")
 
 
 def load_mesh(path, require_closed: bool = False):
@@ -28,7 +40,9 @@ def load_mesh(path, require_closed: bool = False):
     require_closed : raise ValueError if the mesh is not closed and consistently
         oriented.
     Returns vertices (V, 3) float64 (m, as stored) and triangles (T, 3) int64.
-    Raises ValueError for an unknown extension, an unreadable or empty mesh.
+    Raises :class:`MeshFileError` (a ValueError) for an unknown extension, an
+    unreadable or empty mesh, non-finite coordinates, or an open mesh when
+    ``require_closed``.
     """
     import trimesh
 
@@ -37,15 +51,15 @@ def load_mesh(path, require_closed: bool = False):
     path = os.fspath(path)
     ext = os.path.splitext(path)[1].lower()
     if ext not in FORMATS:
-        raise ValueError(f"expected an .obj, .stl or .ply file, found '{ext}' ({path})")
+        raise MeshFileError(path, f"expected an .obj, .stl or .ply file, found '{ext}'")
     try:
         mesh = trimesh.load(path, force="mesh", process=False)
     except Exception as exc:                   # trimesh raises many kinds
-        raise ValueError(f"cannot read mesh '{path}': {exc}") from None
+        raise MeshFileError(path, f"cannot read it: {exc}") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ValueError(f"no triangles in mesh file '{path}'")
+        raise MeshFileError(path, "no triangles in it")
     if not np.isfinite(np.asarray(mesh.vertices, dtype=np.float64)).all():
-        raise ValueError(f"mesh file '{path}' has non-finite vertex coordinates")
+        raise MeshFileError(path, "non-finite vertex coordinates")
     mesh.merge_vertices(merge_tex=True, merge_norm=True)
     mesh.update_faces(mesh.nondegenerate_faces())
     mesh.remove_unreferenced_vertices()
@@ -55,7 +69,7 @@ def load_mesh(path, require_closed: bool = False):
     if closed and signed_volume(v, t, origin=v[:1])[0] < 0:
         t = t[:, ::-1].copy()
     if require_closed and not closed:
-        raise ValueError(f"mesh '{path}' is not closed (watertight and consistently oriented)")
+        raise MeshFileError(path, "not closed (watertight and consistently oriented)")
     return v, t
 
 
@@ -66,6 +80,6 @@ def save_mesh(path, vertices, triangles):
     path = os.fspath(path)
     ext = os.path.splitext(path)[1].lower()
     if ext not in FORMATS:
-        raise ValueError(f"expected an .obj, .stl or .ply file, found '{ext}' ({path})")
+        raise MeshFileError(path, f"expected an .obj, .stl or .ply file, found '{ext}'")
     trimesh.Trimesh(np.asarray(vertices, dtype=np.float64), np.asarray(triangles),
                     process=False).export(path)

@@ -1,10 +1,10 @@
-"""URDF robot description -> :class:`~muscle_ros.model.scene_file.SkeletonSpec`.
+"""URDF robot description -> :class:`~muscle_ros.model.spec.SkeletonSpec`.
 
 A scene's ``skeleton`` may be a URDF (``urdf:`` text or ``urdf_file:``) instead of
 ``bones``/``joints``. This module reads the kinematic tree of a ROS URDF document
 (https://wiki.ros.org/urdf/XML): every ``<link>`` becomes a bone (in document order),
 every ``<joint>`` of type revolute, continuous, prismatic or fixed becomes a
-:class:`~muscle_ros.model.scene_file.JointSpec` with its ``<origin>``, ``<axis>``,
+:class:`~muscle_ros.model.spec.JointSpec` with its ``<origin>``, ``<axis>``,
 ``<limit>`` and ``<mimic>``. Everything else (visual, collision, inertial,
 transmission, gazebo, material, ...) is ignored, and meshes are never opened.
 
@@ -29,7 +29,7 @@ from xml.parsers import expat
 import numpy as np
 
 from ..model.errors import suggest
-from ..model.scene_file import JOINT_TYPES, JointSpec, SkeletonSpec
+from ..model.spec import JOINT_TYPES, JointSpec, SkeletonSpec
 
 __all__ = ["UrdfError", "skeleton_from_urdf"]
 

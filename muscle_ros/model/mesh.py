@@ -7,8 +7,9 @@ vert_num[m]`` and triangles ``tri_adr[m] : ...`` (global vertex indices).
 Rest meshes are generated from the relaxed rest action line (profiles
 ``fusiform`` and ``cylinder``: ``rings`` cross-sections of ``sides`` vertices
 spread along the arc length, end caps closed; the mesh is closed, every edge
-shared by two triangles, oriented outward) or loaded from a file
-(:mod:`muscle_ros.io.mesh_files`).
+shared by two triangles, oriented outward) or given as arrays (a mesh file is
+read by the adapter :mod:`muscle_ros.io.mesh_files`, which fills
+``MeshSpec.vertices`` and ``MeshSpec.triangles``; the core never opens a file).
 
 Binding (once, at rest, :func:`bind_vertices`): each vertex is bound to the two
 nearest delimiting planes -- the planes through consecutive nodes ``a``,
@@ -340,15 +341,19 @@ class MeshModel:
 
 
 def _mesh_of(spec, nodes, frames, tendon):
-    """(vertices, triangles) of one muscle from a MeshSpec-like, an array pair or None."""
+    """(vertices, triangles) of one muscle from a MeshSpec-like (its loaded arrays, or
+    its profile), an array pair or None."""
     if spec is None:
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
     if isinstance(spec, (tuple, list)):
         v, t = spec
         return np.asarray(v, dtype=np.float64), np.asarray(t, dtype=np.int64)
+    if getattr(spec, "vertices", None) is not None:
+        return (np.asarray(spec.vertices, dtype=np.float64),
+                np.asarray(spec.triangles, dtype=np.int64))
     if getattr(spec, "file", None):
-        from ..io.mesh_files import load_mesh
-        return load_mesh(spec.file)
+        raise ValueError(f"mesh file '{spec.file}' was not loaded: the core takes its arrays "
+                         "(MeshSpec.vertices, MeshSpec.triangles), which muscle_ros.io fills")
     return tube_mesh(nodes, frames, tendon, spec.profile or "fusiform", spec.belly_radius,
                      spec.tendon_radius, spec.rings, spec.sides)
 

@@ -24,7 +24,7 @@ from . import fields as fieldmod
 from . import kernels
 from . import frames as framemod
 from . import mesh as meshmod
-from .scene_file import SceneSpec, load_scene_file, load_scene_text
+from .spec import SceneSpec
 from .skeleton import JointPositions, Skeleton
 
 REST_TOLERANCE = 1e-10
@@ -221,14 +221,6 @@ class Scene:
         self.state.q_last = None
 
     # -- construction -------------------------------------------------------
-    @classmethod
-    def from_file(cls, path, muscles=None) -> "Scene":
-        return cls(load_scene_file(path), muscles)
-
-    @classmethod
-    def from_yaml(cls, text: str, base_dir: str = ".", muscles=None) -> "Scene":
-        return cls(load_scene_text(text, base_dir), muscles)
-
     @property
     def joint_names(self) -> list[str]:
         """Joints that a joint stream drives (fixed and mimic joints excluded)."""
@@ -480,17 +472,3 @@ class Scene:
         self._finite = finite
         return UpdateResult(out, t, int(iters), float(res.max(initial=0.0)), unknown, rejected,
                             reset, bones=self._bones, bone_names=list(self.skeleton.bone_names))
-
-
-def bundled_scene_path(name: str = "arm.yaml") -> str:
-    """Path of a scene shipped with the package (source tree, pip or colcon install)."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    candidates = [os.path.join(here, "..", "..", "config", name),        # source / editable
-                  os.path.join(sys.prefix, "share", "muscle_ros", "config", name)]  # pip
-    prefix = os.environ.get("AMENT_PREFIX_PATH", "")
-    candidates += [os.path.join(p, "share", "muscle_ros", "config", name)
-                   for p in prefix.split(os.pathsep) if p]
-    for c in candidates:
-        if os.path.isfile(c):
-            return os.path.normpath(c)
-    raise FileNotFoundError(f"bundled scene '{name}' not found (looked in {candidates})")

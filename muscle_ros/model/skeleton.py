@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from . import kernels
-from .scene_file import SkeletonSpec
+from .spec import SkeletonSpec
 from .transforms import axis_angle_matrix, homogeneous, rpy_matrix
 
 _REVOLUTE, _PRISMATIC, _FIXED = 0, 1, 2

@@ -284,7 +284,7 @@ def run_demo(duration: float = 10.0, out_dir: str = "out", scene_path: str | Non
     from sensor_msgs.msg import JointState
     from visualization_msgs.msg import Marker, MarkerArray
 
-    from ..model import bundled_scene_path
+    from ..io.bundled import bundled_scene_path
     from .node import MuscleNode
 
     stream = stream or sys.stdout

@@ -48,8 +48,10 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..model import Scene, SceneError, bundled_scene_path
-from ..model.scene_file import SOLVER_MODES, load_scene_file, load_scene_text
+from ..io.scene_file import load_scene_file, load_scene_text
+from ..model import SceneError
+from ..model.spec import SOLVER_MODES
+from ..scene import Scene, bundled_scene_path
 from . import diagnostics as diag
 from .joint_input import EMPTY, INVALID, MISMATCH, NO_POSITIONS, JointInput
 from .marker_codec import TriangleListEncoder, encode_delete_all, encode_marker_array

@@ -226,7 +226,7 @@ def run_node_bench(scene_file: str | None = None, scene_yaml: str | None = None,
     if domain_id is None:
         domain_id = random.randint(1, 200)
     if not scene_file and not scene_yaml:
-        from ..model import bundled_scene_path
+        from ..io.bundled import bundled_scene_path
         scene_file = bundled_scene_path()
     label = os.path.basename(scene_file) if scene_file and not scene_yaml else "scene_yaml"
     stream.write(f"machine: {machine_description()}\n")

@@ -32,7 +32,7 @@ def measure(scene_file: str, markers: bool, updates: int = 300, warmup: int = 30
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
 
-    from ..model import Scene
+    from ..scene import Scene
     from .demo import demo_motion
     from .node_bench import CompletionProbe
 
@@ -105,7 +105,7 @@ def main(argv=None) -> int:
     p.add_argument("--updates", type=int, default=300)
     args = p.parse_args(argv)
     from ..bench import machine
-    from ..model import bundled_scene_path
+    from ..io.bundled import bundled_scene_path
     scene = args.scene or bundled_scene_path()
     print(f"machine: {machine()}")
     for markers in (True, False):

@@ -1,4 +1,9 @@
-"""The scene file: YAML document -> validated, typed scene description.
+"""The scene file: YAML document -> validated :class:`~muscle_ros.model.spec.SceneSpec`.
+
+This is the adapter between scene documents and the core: it parses the YAML,
+validates it, reads the files the document references (a URDF skeleton through
+:mod:`.urdf`, muscle mesh files through :mod:`.mesh_files`) and returns plain
+spec dataclasses with every array loaded, so that the core never opens a file.
 
 Every problem is reported with its path in the document (``muscles[2].nodes[0].bone``),
 what was expected and what was found; misspelt names get a close-match
@@ -10,120 +15,20 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import yaml
 
-from .errors import Problem, SceneError, suggest
+from ..model.errors import Problem, SceneError, suggest
+from ..model.spec import (FIELD_EFFECTS, FIELD_SHAPES, JOINT_TYPES, MESH_PROFILES, SOLVER_MODES,
+                          FieldSpec, JointSpec, MeshSpec, MuscleSpec, NodeSpec, SceneSpec,
+                          SegmentSpec, SkeletonSpec, SolverSpec)
+from .mesh_files import FORMATS as MESH_FORMATS
+from .mesh_files import MeshFileError, load_mesh
+from .urdf import UrdfError, skeleton_from_urdf
 
-JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
-FIELD_SHAPES = ("ellipsoid", "metaball", "capsule")
-FIELD_EFFECTS = ("repel", "attract")
-MESH_PROFILES = ("fusiform", "cylinder")
-SOLVER_MODES = ("quasi_static", "dynamic")
-
-
-# ----------------------------------------------------------------------------
-# Typed description
-# ----------------------------------------------------------------------------
-@dataclass
-class JointSpec:
-    name: str
-    type: str
-    parent: str
-    child: str
-    xyz: np.ndarray            # (3,) m, child frame origin in the parent frame at q = 0
-    rpy: np.ndarray            # (3,) rad, fixed-axis roll-pitch-yaw of the child frame
-    axis: np.ndarray           # (3,) unit, in the child frame (URDF convention)
-    lower: float = -math.inf   # rad or m
-    upper: float = math.inf
-    mimic: str | None = None
-    multiplier: float = 1.0
-    offset: float = 0.0
-    index: int = -1            # position in the document's joint list (for error paths)
-
-
-@dataclass
-class SkeletonSpec:
-    bones: list[str]
-    joints: list[JointSpec]
-    rest: dict[str, float] = field(default_factory=dict)
-    source: str = "scene"      # "scene", or the URDF file it came from
-    complete: bool = True      # False when some joint failed to load (tree checks skipped)
-
-
-@dataclass
-class NodeSpec:
-    position: np.ndarray       # (3,) m, scene frame at the rest posture
-    bones: dict[str, float]    # bone -> weight, normalised to sum 1
-    dynamic: bool
-    anchor: float = 0.0        # N/m, spring to the predefined position (0: none)
-
-
-@dataclass
-class SegmentSpec:
-    stiffness: float           # N: material stiffness EA (force per unit strain)
-    damping: float             # N s: force per unit strain rate
-    tendon: bool
-
-
-@dataclass
-class MeshSpec:
-    profile: str | None = "fusiform"
-    file: str | None = None    # absolute path once loaded
-    belly_radius: float = 0.01
-    tendon_radius: float = 0.003
-    rings: int = 24
-    sides: int = 16
-
-
-@dataclass
-class MuscleSpec:
-    name: str
-    nodes: list[NodeSpec]
-    segments: list[SegmentSpec]
-    node_mass: float = 0.01
-    pretension: float = 1.0
-    mesh: MeshSpec = field(default_factory=MeshSpec)
-    shortening: float = 0.3    # WARN below 1 - shortening of the rest length
-    lengthening: float = 0.3   # WARN above 1 + lengthening
-
-
-@dataclass
-class FieldSpec:
-    name: str
-    shape: str
-    effect: str
-    bone: str
-    centre: np.ndarray          # (3,) m, scene frame at rest
-    rpy: np.ndarray             # (3,) rad, orientation at rest in the scene frame
-    radii: np.ndarray           # (3,) m; capsule: (radius, radius, half_length)
-    strength: float             # N/m
-    influence: float            # m
-    muscles: list[str] | None   # None: every muscle
-
-
-@dataclass
-class SolverSpec:
-    mode: str = "quasi_static"
-    tolerance: float = 1e-4
-    max_iterations: int = 60
-    time_step: float = 0.002
-    max_gap: float = 0.1
-    gravity: np.ndarray | None = None
-
-
-@dataclass
-class SceneSpec:
-    frame_id: str
-    skeleton: SkeletonSpec
-    muscles: list[MuscleSpec]
-    fields: list[FieldSpec]
-    solver: SolverSpec
-    source: str | None = None
-
+__all__ = ["load_scene_file", "load_scene_text", "read_scene"]
 
 # ----------------------------------------------------------------------------
 # A reader that collects problems with their document paths
@@ -283,7 +188,6 @@ def read_skeleton(r: _Reader, doc, path: str, base_dir: str) -> SkeletonSpec | N
     if "bones" in sk:
         spec = _read_bones_joints(r, sk, path)
     else:
-        from ..io.urdf import UrdfError, skeleton_from_urdf  # noqa: local import keeps io optional
         if "joints" in sk:
             r.add(f"{path}.joints", "'joints' cannot be given together with a URDF", "structure")
         try:
@@ -567,10 +471,17 @@ def _read_mesh(r, doc, path, base_dir) -> MeshSpec | None:
             r.add(f"{path}.file", f"file not found: '{name}'", "file")
             return None
         ext = os.path.splitext(file)[1].lower()
-        if ext not in (".obj", ".stl", ".ply"):
+        if ext not in MESH_FORMATS:
             r.add(f"{path}.file", f"expected an .obj, .stl or .ply file, found '{ext}'", "value")
             return None
+        try:
+            vertices, triangles = load_mesh(file)
+        except MeshFileError as exc:
+            r.add(f"{path}.file", f"cannot use mesh file '{name}': {exc.detail}", "file")
+            return None
         spec.profile, spec.file = None, file
+        vertices.flags.writeable = triangles.flags.writeable = False
+        spec.vertices, spec.triangles = vertices, triangles
     else:
         spec.profile = r.string(_get(m, "profile"), f"{path}.profile", default="fusiform",
                                 choices=MESH_PROFILES)
