@@ -2,11 +2,14 @@
 
 In-process through ``muscle_ros.cli.main`` (with capsys) and once as a subprocess
 (``python -m muscle_ros.cli``, so the test does not depend on the venv's script path).
-Fixture scenes: test/data/scenes/small_arm.yaml and bad_misspelt_bone.yaml.
-No ROS needed.
+Fixture scenes: test/data/scenes/small_arm.yaml and bad_misspelt_bone.yaml. The
+lookup of the installed bundled scene runs against an install tree built in a
+temporary folder (``setup.py install --prefix``, offline). No ROS needed.
 """
+import os
 import pathlib
 import re
+import shutil
 import subprocess
 import sys
 from textwrap import dedent
@@ -213,11 +216,9 @@ def test_check_subprocess_usage_error():
 
 
 # ----------------------------------------------------------------------------
-# The bundled arm scene (config/arm.yaml), once it exists
+# The bundled arm scene (config/arm.yaml) in the source tree
 # ----------------------------------------------------------------------------
 def test_check_bundled_arm_scene(capsys):
-    if not ARM.is_file():
-        pytest.skip(f"{ARM.relative_to(REPO)} is not in this checkout")
     code, out, err = run_check(capsys, ARM)
     assert code == 0, err
     assert count(out, "muscles") == 10
@@ -232,25 +233,95 @@ def test_check_bundled_arm_scene(capsys):
     assert section(default_out, "muscles") == muscles
 
 
-def _no_repo_arm():
-    if ARM.is_file():
-        pytest.skip(f"{ARM.relative_to(REPO)} exists: check without an argument uses it")
+# ----------------------------------------------------------------------------
+# The installed bundled scene: an install tree built here, run as a subprocess
+# ----------------------------------------------------------------------------
+INSTALL_INPUTS = ("setup.py", "setup.cfg", "package.xml", "resource", "config", "muscle_ros")
 
 
-def test_check_without_argument_uses_the_installed_scene(tmp_path, monkeypatch, capsys):
-    _no_repo_arm()
-    share = tmp_path / "share" / "muscle_ros" / "config"
+@pytest.fixture
+def installed(tmp_path):
+    """``setup.py install --prefix`` (what colcon runs for an ament_python package) of a
+    copy of this source tree into ``tmp_path/install``; returns (prefix, site-packages)."""
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in INSTALL_INPUTS:
+        if (REPO / name).is_dir():
+            shutil.copytree(REPO / name, src / name,
+                            ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        else:
+            shutil.copy2(REPO / name, src / name)
+    prefix = tmp_path / "install"
+    res = subprocess.run([sys.executable, "setup.py", "-q", "install", "--prefix", str(prefix),
+                          "--single-version-externally-managed",
+                          "--record", str(tmp_path / "record.txt")],
+                         cwd=src, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    (site,) = prefix.glob("lib/python*/site-packages")
+    assert (prefix / "share" / "muscle_ros" / "config" / "arm.yaml").is_file()
+    return prefix, site
+
+
+def _installed_check(site, cwd, ament=None, sys_prefix=None):
+    """``muscle-ros check`` (no scene argument) from the installed copy only; the first
+    stdout line is the file the package was imported from."""
+    env = {k: v for k, v in os.environ.items() if k not in ("AMENT_PREFIX_PATH", "PYTHONPATH")}
+    env["PYTHONPATH"] = str(site)
+    if ament is not None:
+        env["AMENT_PREFIX_PATH"] = os.pathsep.join(str(p) for p in ament)
+    code = ("import sys\n"
+            + (f"sys.prefix = {str(sys_prefix)!r}\n" if sys_prefix else "")
+            + "import muscle_ros.cli\nprint(muscle_ros.cli.__file__)\n"
+              "sys.exit(muscle_ros.cli.main(['check']))\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, cwd=cwd, env=env)
+    imported, _, out = res.stdout.partition("\n")
+    assert pathlib.Path(imported).is_relative_to(site), imported   # not the source tree
+    return res.returncode, out, res.stderr
+
+
+def main_check_text(path) -> str:
+    """What ``check`` prints for ``path`` in this process."""
+    import contextlib
+    import io
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["check", str(path)]) == 0
+    return buf.getvalue()
+
+
+def test_check_without_argument_uses_the_installed_scene(installed, tmp_path):
+    prefix, site = installed
+    code, out, err = _installed_check(site, cwd=tmp_path)
+    assert code == 0, err
+    arm = prefix / "share" / "muscle_ros" / "config" / "arm.yaml"
+    assert out.splitlines()[0] == f"scene {arm}: OK"
+    assert count(out, "muscles") == 10
+    assert out.split("\n", 1)[1] == main_check_text(ARM).split("\n", 1)[1]
+
+
+def test_check_without_argument_finds_the_scene_through_the_ament_prefix_path(installed, tmp_path):
+    """A colcon workspace keeps the share folder under another prefix on AMENT_PREFIX_PATH."""
+    prefix, site = installed
+    shutil.rmtree(prefix / "share" / "muscle_ros")
+    other = tmp_path / "ws" / "install" / "muscle_ros"
+    share = other / "share" / "muscle_ros" / "config"
     share.mkdir(parents=True)
     (share / "arm.yaml").write_text(VALID, encoding="utf-8")
-    monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path))
-    assert main(["check"]) == 0
-    out, _ = capsys.readouterr()
+    code, out, err = _installed_check(site, cwd=tmp_path, ament=[tmp_path / "nothing", other])
+    assert code == 0, err
     assert out.splitlines()[0] == f"scene {share / 'arm.yaml'}: OK"
     assert [line.split()[0] for line in section(out, "muscles")] == ["biceps", "triceps"]
 
 
-def test_check_without_argument_and_without_bundled_scene_is_an_error_message(monkeypatch, capsys):
-    _no_repo_arm()
-    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
-    assert main(["check"]) == 1
-    assert "arm.yaml" in capsys.readouterr().err
+def test_check_without_argument_and_without_bundled_scene_is_an_error_message(installed,
+                                                                              tmp_path):
+    prefix, site = installed
+    shutil.rmtree(prefix / "share" / "muscle_ros")
+    code, out, err = _installed_check(site, cwd=tmp_path, ament=[tmp_path / "nothing"],
+                                      sys_prefix=tmp_path / "env")
+    assert code == 1 and out == ""
+    assert err.startswith("muscle-ros check: bundled scene 'arm.yaml' not found (looked in ")
+    assert str(prefix / "share" / "muscle_ros" / "config" / "arm.yaml") in err
+    assert str(tmp_path / "nothing" / "share" / "muscle_ros" / "config" / "arm.yaml") in err
+    assert "Traceback" not in err
