@@ -11,6 +11,7 @@ import os
 import sys
 
 from .model.errors import SceneError
+from .io.units import UNITS_HELP
 from .model.spec import SOLVER_MODES
 
 
@@ -128,8 +129,9 @@ def main(argv=None) -> int:
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("eval", help="run a motion CSV through the model, write per-muscle CSV",
-                       description="MOTION.csv: optional 't' column (s) and one column per "
-                                   "joint (rad or m), one posture per row. OUT.csv: "
+                       description="MOTION.csv: optional 't' column (s, never decreasing) "
+                                   f"and one column per joint ({UNITS_HELP}), one posture "
+                                   "per row. OUT.csv: "
                                    "t,muscle,length,elongation_min,elongation_max,volume_ratio.")
     _scene_arg(p)
     p.add_argument("--motion", required=True, help="input motion CSV")
@@ -157,7 +159,7 @@ def main(argv=None) -> int:
 
     p = sub.add_parser("render", help="draw the muscles at a posture into a PNG")
     _scene_arg(p)
-    p.add_argument("--pose", default="", help="joint=value,... (rad or m; '90deg' for degrees)")
+    p.add_argument("--pose", default="", help=f"joint=value,... ({UNITS_HELP})")
     p.add_argument("--out", required=True, help="output PNG")
     p.add_argument("--view", default="front", help="front, side, back, top or iso")
     p.add_argument("--lines", action="store_true", help="also draw the action lines")

@@ -6,14 +6,18 @@ import math
 
 import numpy as np
 
+from .io.units import parse_joint_value, parse_number
 from .scene import Scene
 
 
 def read_motion(path: str, joint_names, rate: float = 30.0):
     """Read a motion CSV: optional ``t`` column (s), one column per joint.
 
-    Returns (t (R,) float, names list, values (R, J) float). Unknown columns are
-    an error naming them; non-numeric cells name their row and column.
+    Joint cells take the units of ``render --pose`` (:func:`muscle_ros.io.units.
+    parse_joint_value`: radians or metres, ``90deg`` for degrees); ``t`` cells are
+    plain seconds and must not decrease. Returns (t (R,) float, names list, values
+    (R, J) float). Unknown columns are an error naming them; a bad cell names its
+    row (the file's line number) and column.
     """
     with open(path, newline="", encoding="utf-8") as fh:
         rows = list(csv.reader(fh))
@@ -30,16 +34,18 @@ def read_motion(path: str, joint_names, rate: float = 30.0):
         if len(row) != len(header):
             raise ValueError(f"{path}: row {r} has {len(row)} cells, header has {len(header)}")
         for c, cell in enumerate(row):
+            parse = parse_number if header[c] == "t" else parse_joint_value
             try:
-                data[r - 2, c] = float(cell)
-            except ValueError:
-                raise ValueError(f"{path}: row {r}, column '{header[c]}': "
-                                 f"expected a number, found {cell!r}") from None
-            if not math.isfinite(data[r - 2, c]):
-                raise ValueError(f"{path}: row {r}, column '{header[c]}': "
-                                 f"expected a finite number, found {cell!r}")
+                data[r - 2, c] = parse(cell)
+            except ValueError as exc:
+                raise ValueError(f"{path}: row {r}, column '{header[c]}': {exc}") from None
     if "t" in header:
         t = data[:, header.index("t")]
+        back = np.flatnonzero(np.diff(t) < 0)
+        if len(back):
+            r = int(back[0]) + 3                 # the later row of the pair, as a file line
+            raise ValueError(f"{path}: row {r}, column 't': time goes backwards "
+                             f"({t[back[0] + 1]:g} s after {t[back[0]]:g} s)")
     else:
         t = np.arange(len(data)) / rate
     idx = [header.index(c) for c in cols]

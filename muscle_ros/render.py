@@ -14,7 +14,9 @@ PALETTE = ["#c0392b", "#e67e22", "#8e44ad", "#2980b9", "#16a085", "#27ae60", "#f
 
 
 def parse_pose(text: str | None) -> dict:
-    """``name=value,name=value`` (radians or metres; ``deg`` suffix for degrees) -> dict."""
+    """``name=value,name=value`` -> dict; values as :func:`muscle_ros.io.units.parse_joint_value`
+    reads them (radians or metres; ``deg`` suffix for degrees)."""
+    from .io.units import parse_joint_value
     out = {}
     if not text:
         return out
@@ -25,16 +27,10 @@ def parse_pose(text: str | None) -> dict:
         if "=" not in item:
             raise ValueError(f"pose item '{item}': expected name=value")
         name, value = item.split("=", 1)
-        value = value.strip()
-        scale = 1.0
-        if value.endswith("deg"):
-            value, scale = value[:-3], np.pi / 180.0
         try:
-            out[name.strip()] = float(value) * scale
-        except ValueError:
-            raise ValueError(f"pose item '{item}': '{value}' is not a number") from None
-        if not np.isfinite(out[name.strip()]):
-            raise ValueError(f"pose item '{item}': not a finite number")
+            out[name.strip()] = parse_joint_value(value)
+        except ValueError as exc:
+            raise ValueError(f"pose item '{item}': {exc}") from None
     return out
 
 

@@ -87,3 +87,59 @@ def test_eval_bad_motion_files_name_the_problem(files, tmp_path, capsys, content
     assert main(["eval", str(scene), "--motion", str(motion), "--out",
                  str(tmp_path / "o.csv"), "--quiet"]) == 1
     assert words in capsys.readouterr().err
+
+
+def test_eval_cells_take_the_units_of_render_pose(files, tmp_path):
+    """A '90deg' cell is 90 degrees, as in ``render --pose``; plain cells are radians."""
+    from muscle_ros.render import parse_pose
+    scene, _, _ = files
+    motion = tmp_path / "deg.csv"
+    motion.write_text("t,elbow\n0.0,0\n0.1,45deg\n0.2,1.0\n0.3, 90 DEG\n")
+    out = tmp_path / "out.csv"
+    assert main(["eval", str(scene), "--motion", str(motion), "--out", str(out), "--quiet"]) == 0
+    got = [float(r["length"]) for r in read(out) if r["muscle"] == "flexor"]
+    sc = Scene.from_yaml(SCENE)
+    q = [0.0, np.pi / 4, 1.0, np.pi / 2]
+    assert q[1] == pytest.approx(parse_pose("elbow=45deg")["elbow"])
+    want = [sc.update({"elbow": v}, t=0.1 * i)["flexor"].length for i, v in enumerate(q)]
+    assert got == pytest.approx(want, abs=1e-6)
+
+
+@pytest.mark.parametrize("content, words", [
+    ("t,elbow\n0,0\n0.2,0.1\n0.1,0.2\n", "row 4, column 't': time goes backwards (0.1 s after 0.2 s)"),
+    ("t,elbow\n0,0\nnan,0.1\n", "row 3, column 't': 'nan' is not a finite number"),
+    ("t,elbow\n0,0\ninf,0.1\n", "row 3, column 't': 'inf' is not a finite number"),
+    ("t,elbow\n0,0\n1deg,0.1\n", "row 3, column 't': '1deg' is not a number"),
+    ("t,elbow\n0,90rad\n", "row 2, column 'elbow': '90rad' is not a number (rad or m; '90deg'"),
+    ("t,elbow\n0,nandeg\n", "row 2, column 'elbow': 'nandeg' is not a finite number"),
+])
+def test_eval_refuses_bad_times_and_values_with_their_row(files, tmp_path, capsys, content, words):
+    scene, _, _ = files
+    motion = tmp_path / "bad.csv"
+    motion.write_text(content)
+    out = tmp_path / "o.csv"
+    assert main(["eval", str(scene), "--motion", str(motion), "--out", str(out), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_eval_accepts_a_repeated_time(files, tmp_path):
+    scene, _, _ = files
+    motion = tmp_path / "same.csv"
+    motion.write_text("t,elbow\n0,0\n0.1,0.1\n0.1,0.2\n")
+    assert main(["eval", str(scene), "--motion", str(motion), "--out", str(tmp_path / "o.csv"),
+                 "--quiet"]) == 0
+
+
+def test_one_joint_value_parser_for_render_and_eval():
+    from muscle_ros.io.units import parse_joint_value
+    from muscle_ros.render import parse_pose
+    for text in ("90deg", "-12.5 deg", "0.25", "1e-3", "3DEG"):
+        assert parse_pose(f"j={text}")["j"] == parse_joint_value(text)
+    assert parse_joint_value("180deg") == pytest.approx(np.pi)
+    for bad in ("abc", "deg", "nan", "-inf", "1e400deg", ""):
+        with pytest.raises(ValueError):
+            parse_joint_value(bad)
+        with pytest.raises(ValueError):
+            parse_pose(f"j={bad}")
