@@ -1,7 +1,8 @@
 """``muscle-ros render``: a PNG of the scene at a posture (matplotlib, no display needed).
 
-Draws the bones as sticks, the muscle meshes (shaded by a fixed light, optionally
-coloured by strain), and optionally the action lines and the force fields.
+Draws the bones as sticks (from the update's bone transforms), the muscle meshes
+(shaded by a fixed light; one colour per muscle, or the core's strain colours with
+a colour bar), and optionally the action lines and the force fields.
 """
 from __future__ import annotations
 
@@ -40,34 +41,58 @@ def _ellipsoid_wire(rot, centre, radii, n=16):
     return p @ rot.T + centre
 
 
+def _strain_colormap():
+    """The core's strain colour map (:func:`muscle_ros.model.mesh.strain_colors`) on
+    [-1, 1]: -1 shortened to the muscle's range limit, 0 rest length, +1 lengthened
+    to its limit."""
+    from matplotlib.colors import ListedColormap
+
+    from .model.mesh import strain_colors
+    return ListedColormap(strain_colors(np.linspace(0.0, 2.0, 256), 1.0)[:, :3], name="strain")
+
+
 def render(scene, positions: dict, out_path: str, view: str = "front", lines: bool = True,
            fields: bool = False, strain: bool = False,
            size=(6.0, 8.0), dpi=110, title: str | None = None, ax=None,
            bones_drawn: bool = True):
-    """Update ``scene`` to ``positions`` and draw it into ``out_path`` (PNG)."""
+    """Update ``scene`` to ``positions`` and draw it into ``out_path`` (PNG).
+
+    ``strain``: colour the meshes by the core's strain colours (white at rest length,
+    blue shortened, red lengthened, full colour at the muscle's ``range`` limits),
+    with a colour bar as the legend; otherwise one palette colour per muscle, named
+    in the legend. Bones are drawn from the update's bone transforms
+    (``result.bones``): the bones a muscle or field rides on, and their ancestors.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    result = scene.update(positions)
+    was = scene.options.strain_colors
+    if strain != was:
+        scene.set_options(strain_colors=strain)
+    try:
+        result = scene.update(positions)
+    finally:
+        if strain != was:
+            scene.set_options(strain_colors=was)
+    model = scene.model
     own = ax is None
     if own:
         fig = plt.figure(figsize=size, dpi=dpi)
         ax = fig.add_subplot(projection="3d")
-    if bones_drawn:
-        sk = scene.full_skeleton
-        jp = scene.joints
-        q = np.array([jp.values[jp.index[n]] if n in jp.index else 0.0 for n in sk.input_joints])
-        T = sk.forward(q)
+    bones = result.bones
+    if bones_drawn and bones is not None:
+        sk = model.skeleton
         for p, c in zip(sk.joint_parent, sk.joint_child):
-            seg = T[[p, c], :3, 3]
+            seg = bones[[p, c], :3, 3]
             if np.linalg.norm(seg[1] - seg[0]) > 1e-6:
                 ax.plot(*seg.T, "-", color="0.6", lw=3.0, alpha=0.8)
     light = np.array([0.4, -0.6, 0.7])
     light /= np.linalg.norm(light)
     pts = []
     legend = []
+    coloured = False
     for i, m in enumerate(result):
         if m.vertices is not None and m.triangles is not None and len(m.triangles):
             tri = m.vertices[m.triangles]
@@ -77,6 +102,7 @@ def render(scene, positions: dict, out_path: str, view: str = "front", lines: bo
             shade = 0.35 + 0.65 * np.clip(normal @ light, 0.0, 1.0)
             if strain and m.colors is not None:
                 base = m.colors[m.triangles].mean(axis=1)[:, :3]
+                coloured = True
             else:
                 base = np.tile(matplotlib.colors.to_rgb(PALETTE[i % len(PALETTE)]), (len(tri), 1))
             col = np.clip(base * shade[:, None], 0, 1)
@@ -87,11 +113,10 @@ def render(scene, positions: dict, out_path: str, view: str = "front", lines: bo
         if lines or m.vertices is None:
             ax.plot(*m.nodes.T, "-o", color="k", lw=1.0, ms=2.0)
             pts.append(m.nodes)
-    if fields and scene.lines.fields.n:
+    if fields and model.lines.fields.n and bones is not None:
         from .model import fields as fieldmod
-        bones = scene.skeleton.forward(scene.joints.values)
-        rot, centre = fieldmod.pose_fields(scene.lines.fields, bones)
-        fs = scene.lines.fields
+        rot, centre = fieldmod.pose_fields(model.lines.fields, bones)
+        fs = model.lines.fields
         for f in range(fs.n):
             radii = fs.radii[f] if fs.shape[f] != fieldmod.CAPSULE else \
                 np.array([fs.radii[f, 0], fs.radii[f, 0], fs.radii[f, 2] + fs.radii[f, 0]])
@@ -110,7 +135,16 @@ def render(scene, positions: dict, out_path: str, view: str = "front", lines: bo
     ax.set_axis_off()
     if title:
         ax.set_title(title.replace(",", ", "), fontsize=8, wrap=True)
-    if legend and not strain:
+    if coloured:
+        from matplotlib.cm import ScalarMappable
+        from matplotlib.colors import Normalize
+        bar = ax.figure.colorbar(ScalarMappable(Normalize(-1.0, 1.0), _strain_colormap()),
+                                 ax=ax, orientation="horizontal", shrink=0.6, pad=0.02,
+                                 ticks=[-1.0, 0.0, 1.0])
+        bar.ax.set_xticklabels(["shortened\n(range limit)", "rest length",
+                                "lengthened\n(range limit)"], fontsize=7)
+        bar.set_label("strain of each muscle, relative to its range", fontsize=7)
+    elif legend:
         ax.legend(handles=legend, loc="lower left", fontsize=7, frameon=False)
     if own:
         fig.tight_layout()
