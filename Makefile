@@ -6,6 +6,12 @@ PYTHON ?= $(shell command -v python3.11 >/dev/null 2>&1 && echo python3.11 || ec
 VENV   ?= .venv
 BIN     = $(VENV)/bin
 STAMP   = $(VENV)/.installed
+# setuptools reports every editable install of a flat layout (muscle_ros/ next to
+# setup.py) with an "Editable installation ... same name as your package" notice,
+# which pip prints as a BuildBackendWarning block. It is information, not a fault
+# (the venv imports muscle_ros from this folder, as intended), so that one warning
+# is filtered for that one command; every other warning still shows.
+EDITABLE_QUIET = PYTHONWARNINGS="ignore:Editable installation:UserWarning"
 
 .PHONY: setup demo test bench clean
 
@@ -16,7 +22,7 @@ $(STAMP): requirements.txt setup.py
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -r requirements.txt
-	$(BIN)/pip install --quiet --no-deps -e .
+	$(EDITABLE_QUIET) $(BIN)/pip install --quiet --no-deps -e .
 	touch $(STAMP)
 
 demo: setup

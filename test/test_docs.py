@@ -19,3 +19,15 @@ def test_scene_format_example_loads_and_moves():
     flexed = scene.update({"elbow_flexion": 1.0})
     assert flexed.residual <= scene.solver.tolerance
     assert flexed["brachialis"].length < rest      # brachialis shortens in flexion
+
+
+def test_scene_format_program_example_runs(capsys, monkeypatch):
+    """The "From a program" snippet: read with io, compile with the core."""
+    with open(os.path.join(ROOT, "doc", "scene_format.md"), encoding="utf-8") as fh:
+        text = fh.read()
+    code = re.search(r"## From a program.*?```python\n(.*?)```", text, re.S).group(1)
+    monkeypatch.chdir(ROOT)
+    exec(compile(code, "scene_format.md", "exec"), {})
+    names, length = capsys.readouterr().out.splitlines()
+    assert "brachialis" in eval(names)
+    assert 0.0 < float(length) < 1.0
