@@ -1,4 +1,4 @@
-"""Tests of muscle_ros.model.scene_file: scene YAML -> validated SceneSpec.
+"""Tests of muscle_ros.io.scene_file: scene YAML -> validated SceneSpec (muscle_ros.model.spec).
 
 Every check in scene_file.py has a case below (grouped by the function that makes it:
 load_scene_text, read_scene, read_skeleton, _read_bones_joints, _check_tree,
