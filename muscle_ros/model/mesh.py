@@ -7,8 +7,9 @@ vert_num[m]`` and triangles ``tri_adr[m] : ...`` (global vertex indices).
 Rest meshes are generated from the relaxed rest action line (profiles
 ``fusiform`` and ``cylinder``: ``rings`` cross-sections of ``sides`` vertices
 spread along the arc length, end caps closed; the mesh is closed, every edge
-shared by two triangles, oriented outward) or loaded from a file
-(:mod:`muscle_ros.io.mesh_files`).
+shared by two triangles, oriented outward) or given as arrays (a mesh file is
+read by the adapter :mod:`muscle_ros.io.mesh_files`, which fills
+``MeshSpec.vertices`` and ``MeshSpec.triangles``; the core never opens a file).
 
 Binding (once, at rest, :func:`bind_vertices`): each vertex is bound to the two
 nearest delimiting planes -- the planes through consecutive nodes ``a``,
@@ -43,7 +44,7 @@ Two splines (``compile_meshes(..., spline=)``):
   midpoints, held constant beyond the first and last midpoints (the paper's
   reading). It interpolates but does not preserve segment means: between a
   stiff tendon (e = 1) and a shortened belly it overshoots, and the volume rule
-  then gains or loses a few per cent (figures in :mod:`muscle_ros.mesh_bench`).
+  then gains or loses a few per cent (figures in :mod:`muscle_ros.bench.mesh`).
 
 A spline is linear in its data, so the map from the ``N - 1`` segment values to
 the vertex values is one fixed sparse matrix (or two) compiled once. It is
@@ -85,7 +86,7 @@ from scipy.interpolate import CubicSpline
 from . import kernels
 from .options import VOLUME_RULES as RULES
 SPLINES = ("area", "midpoint")
-PROFILES = ("fusiform", "cylinder")
+from .spec import MESH_PROFILES as PROFILES  # noqa: E402  (one definition, in the spec)
 E_MIN, E_MAX = 0.05, 20.0        # elongation clamp
 LAM_MIN, LAM_MAX = 0.2, 5.0      # exact-volume factor clamp
 NEWTON_STEPS = 12
@@ -332,15 +333,19 @@ class MeshModel:
 
 
 def _mesh_of(spec, nodes, frames, tendon):
-    """(vertices, triangles) of one muscle from a MeshSpec-like, an array pair or None."""
+    """(vertices, triangles) of one muscle from a MeshSpec-like (its loaded arrays, or
+    its profile), an array pair or None."""
     if spec is None:
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
     if isinstance(spec, (tuple, list)):
         v, t = spec
         return np.asarray(v, dtype=np.float64), np.asarray(t, dtype=np.int64)
+    if getattr(spec, "vertices", None) is not None:
+        return (np.asarray(spec.vertices, dtype=np.float64),
+                np.asarray(spec.triangles, dtype=np.int64))
     if getattr(spec, "file", None):
-        from ..io.mesh_files import load_mesh
-        return load_mesh(spec.file)
+        raise ValueError(f"mesh file '{spec.file}' was not loaded: the core takes its arrays "
+                         "(MeshSpec.vertices, MeshSpec.triangles), which muscle_ros.io fills")
     return tube_mesh(nodes, frames, tendon, spec.profile or "fusiform", spec.belly_radius,
                      spec.tendon_radius, spec.rings, spec.sides)
 
@@ -391,7 +396,7 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
         ``num``, ``seg_tendon``).
     rest_nodes : (N, 3) m, the relaxed rest line; rest_frames : (N, 3, 3) its
         frames (``FrameModel.rest_frames``).
-    meshes : one entry per muscle: a :class:`~.scene_file.MeshSpec` (profile or
+    meshes : one entry per muscle: a :class:`~.spec.MeshSpec` (profile or
         file), a ``(vertices (V, 3), triangles (T, 3))`` pair in the scene frame at
         rest, or None (no mesh).
     """

@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-SOLVER_MODES = ("quasi_static", "dynamic")
+from .spec import SOLVER_MODES
+
 VOLUME_RULES = ("volume", "paper", "exact")
 
 

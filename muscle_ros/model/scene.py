@@ -11,17 +11,13 @@ once, then :func:`.update.update` (model, data, positions, t, options) per postu
 """
 from __future__ import annotations
 
-import os
-import sys
 from dataclasses import replace
-
-import numpy as np
 
 from .data import Data, make_data
 from .model import Model, compile_model
 from .options import Options
 from .result import MuscleResult, UpdateResult  # noqa: F401  (re-exported)
-from .scene_file import SceneSpec, load_scene_file, load_scene_text
+from .spec import SceneSpec
 from .update import update as _update
 
 
@@ -36,14 +32,6 @@ class Scene:
         self.model: Model = compile_model(spec, muscles)
         self.data: Data = make_data(self.model)
         self._options: Options = self.model.options
-
-    @classmethod
-    def from_file(cls, path, muscles=None) -> "Scene":
-        return cls(load_scene_file(path), muscles)
-
-    @classmethod
-    def from_yaml(cls, text: str, base_dir: str = ".", muscles=None) -> "Scene":
-        return cls(load_scene_text(text, base_dir), muscles)
 
     # -- what the scene is ---------------------------------------------------
     @property
@@ -137,17 +125,3 @@ class Scene:
         used by the dynamic mode (``None``: one internal time step after the last
         update). ``meshes=False`` skips the surface meshes (action lines only)."""
         return _update(self.model, self.data, positions, t, self._options, meshes)
-
-
-def bundled_scene_path(name: str = "arm.yaml") -> str:
-    """Path of a scene shipped with the package (source tree, pip or colcon install)."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    candidates = [os.path.join(here, "..", "..", "config", name),        # source / editable
-                  os.path.join(sys.prefix, "share", "muscle_ros", "config", name)]  # pip
-    prefix = os.environ.get("AMENT_PREFIX_PATH", "")
-    candidates += [os.path.join(p, "share", "muscle_ros", "config", name)
-                   for p in prefix.split(os.pathsep) if p]
-    for c in candidates:
-        if os.path.isfile(c):
-            return os.path.normpath(c)
-    raise FileNotFoundError(f"bundled scene '{name}' not found (looked in {candidates})")

@@ -1,6 +1,6 @@
 """Skeleton forward kinematics: URDF-style joints -> every bone's transform.
 
-A :class:`Skeleton` is compiled once from a :class:`~.scene_file.SkeletonSpec`
+A :class:`Skeleton` is compiled once from a :class:`~.spec.SkeletonSpec`
 into flat arrays (joints in topological order, parent indices, origins, axes);
 :meth:`Skeleton.forward` maps a joint-position vector to the (B, 4, 4) bone
 transforms in the root frame (:func:`.kernels.forward_kinematics`).
@@ -14,10 +14,9 @@ import math
 import numpy as np
 
 from . import kernels
-from .scene_file import SkeletonSpec
-from .transforms import homogeneous, rpy_matrix
-
 from .kernels import FIXED as _FIXED, PRISMATIC as _PRISMATIC, REVOLUTE as _REVOLUTE
+from .spec import SkeletonSpec
+from .transforms import homogeneous, rpy_matrix
 
 _KIND = {"revolute": _REVOLUTE, "continuous": _REVOLUTE, "prismatic": _PRISMATIC,
          "fixed": _FIXED}
