@@ -213,11 +213,15 @@ class RosHarness:
         assert wait_for(lambda: node.stats.received > before, timeout), "message not received"
 
     def send(self, diags: Recorder, positions: dict | None = None, t: float = 0.0,
-             msg=None, timeout: float = WAIT_SEC) -> None:
+             msg=None, timeout: float = WAIT_SEC) -> int:
         """Publish one JointState and wait until its diagnostics (same stamp) arrive.
 
         Best-effort delivery may lose a message while discovery settles, so the
         same message is repeated every 0.5 s until its diagnostics are seen.
+        Returns how many copies were published: under load a copy can arrive
+        after the diagnostics were seen, so a test counting the node's updates
+        compares with this number (``updates_before + 1 <= updates <= updates_before
+        + sent``), never with ``+ 1``.
         """
         if msg is None:
             msg = self.joint_state(positions, t)
@@ -225,10 +229,12 @@ class RosHarness:
         seen = lambda: any((d.header.stamp.sec, d.header.stamp.nanosec) == stamp  # noqa: E731
                            for d in diags.snapshot())
         end = time.monotonic() + timeout
+        sent = 0
         while True:
             self.publish(msg)
+            sent += 1
             if wait_for(seen, timeout=0.5):
-                return
+                return sent
             assert time.monotonic() < end, f"no diagnostics for stamp {stamp}"
 
     def call_service(self, srv_type, name: str, request=None, timeout: float = WAIT_SEC):

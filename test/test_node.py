@@ -33,7 +33,7 @@ from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 from muscle_ros.ros import diagnostics as diag  # noqa: E402
 from muscle_ros.ros.marker_codec import (decode_marker_array_points,  # noqa: E402
                                          decode_triangle_list_points)
-from muscle_ros.ros.node import action_line_tube, load_scene  # noqa: E402
+from muscle_ros.ros.node import load_scene  # noqa: E402
 
 FLEX = {"elbow_flexion": 1.2, "shoulder_abduction": 0.0}
 REST = {"elbow_flexion": 0.0, "shoulder_abduction": 0.0}
@@ -102,34 +102,42 @@ def test_muscle_report_levels_and_values():
                     "elongation_mean", "iterations", "residual"]
     assert all(np.isfinite(float(v)) for _, v in r.values)
     assert diag.muscle_report(m, 0.2, 0.3).level == diag.OK
-    m.length, m.volume, m.rest_volume = 1.5, 2.0, 2.5
-    r = diag.muscle_report(m, 0.2, 0.3)
+    m.length = 1.5
+    r = diag.muscle_report(m, 0.2, 0.3, volume=(0.8, (70, 100_000_000)))
     assert r.level == diag.WARN and "lengthened" in r.message
     assert dict(r.values)["volume_ratio"] == "0.8"
+    assert dict(r.values)["volume_ratio_stamp"] == "70.100000000"
+    assert [k for k, _ in r.values][6:8] == ["volume_ratio", "volume_ratio_stamp"]
     m.residual = float("nan")
     r = diag.muscle_report(m, 0.2, 0.3)
     assert r.level == diag.ERROR and "residual" not in dict(r.values)
     assert diag.level_byte(diag.WARN) == DiagnosticStatus.WARN == b"\x01"
 
 
-def test_strain_colours_map_the_range():
-    c = diag.strain_rgba([0.5, 0.7, 1.0, 1.3, 2.0, np.nan], 0.3, 0.3, alpha=0.5)
-    assert c.shape == (6, 4) and c.dtype == np.float32
-    assert ((c >= 0) & (c <= 1)).all()
-    np.testing.assert_allclose(c[0], c[1])            # saturates at the range limit
-    np.testing.assert_allclose(c[3], c[4])
-    np.testing.assert_allclose(c[2], c[5])            # NaN -> rest colour
-    assert c[1, 2] > c[1, 0] and c[3, 0] > c[3, 2]    # blue shortened, red lengthened
-    np.testing.assert_allclose(c[:, 3], 0.5)
+def test_volume_ratios_keep_the_stamp_of_the_update_that_computed_them():
+    def result(volume, recomputed=True):
+        m = SimpleNamespace(name="b", volume=volume, rest_volume=None if volume is None else 2.0)
+        return _Result([m], recomputed)
+    vr = diag.VolumeRatios()
+    assert vr.get("b") is None
+    vr.record(result(None), (1, 0))                  # no mesh yet: nothing to remember
+    assert vr.get("b") is None
+    vr.record(result(1.0), (2, 5))
+    assert vr.get("b") == (0.5, (2, 5))
+    vr.record(result(1.0, recomputed=False), (3, 0))  # the same posture again: same stamp
+    assert vr.get("b") == (0.5, (2, 5))
+    vr.record(result(3.0), (4, 0))
+    assert vr.get("b") == (1.5, (4, 0))
+    vr.clear()
+    assert vr.get("b") is None
 
 
-def test_action_line_tube_is_a_tube_around_the_line():
-    nodes = np.array([[0.0, 0, 0], [0, 0, 0.1], [0.05, 0, 0.2], [0.05, 0.05, 0.3]])
-    v, tri = action_line_tube(nodes, 0.01, 8)
-    assert v.shape == (32, 3) and tri.shape == (2 * 8 * 3, 3)
-    dist = np.linalg.norm(v.reshape(4, 8, 3) - nodes[:, None, :], axis=2)
-    np.testing.assert_allclose(dist, 0.01, rtol=1e-9)
-    assert tri.min() == 0 and tri.max() == 31
+class _Result(list):
+    """Iterates over muscle results, as an UpdateResult does."""
+
+    def __init__(self, muscles, recomputed):
+        super().__init__(muscles)
+        self.recomputed = recomputed
 
 
 def test_load_scene_precedence_subset_and_lod(tmp_path):
@@ -141,7 +149,8 @@ def test_load_scene_precedence_subset_and_lod(tmp_path):
     assert label == "other.yaml" and "other_slider" in scene.muscle_names
     scene, _ = load_scene("", TEST_SCENE, ["triceps"], lod=0.5)
     assert scene.muscle_names == ["triceps"]
-    assert (scene.spec.muscles[0].mesh.rings, scene.spec.muscles[0].mesh.sides) == (6, 4)
+    mesh = scene.model.spec.muscles[0].mesh
+    assert (mesh.rings, mesh.sides) == (6, 4)
 
 
 # -- the node ----------------------------------------------------------------------
@@ -201,7 +210,7 @@ def test_shoulder_abduction_and_forearm_twist(ros):
     assert np.abs(abd["triceps"].points[:, 1] - rest["triceps"].points[:, 1]).max() > 0.05
     # the forearm twist moves no muscle of this scene: the triceps stays where it was
     ros.send(drec, {"shoulder_abduction": 0.8, "forearm_pronation": 1.0}, 3.0)
-    assert node.scene.joints.values[node.scene.joint_names.index("forearm_pronation")] == 1.0
+    assert node.scene.joint_positions()["forearm_pronation"] == 1.0
     twist = wait_markers(mrec, to_stamp(3.0), ["triceps"])
     np.testing.assert_allclose(twist["triceps"].points, abd["triceps"].points, atol=1e-9)
 
@@ -258,11 +267,12 @@ def test_identical_postures_are_not_recomputed_or_republished(ros):
 
 def test_max_marker_rate_decouples_markers_from_a_fast_stream(ros):
     node, mrec, drec = started(ros, max_marker_rate=10.0)
-    n = 20
+    n, sent = 20, 0
     for i in range(n):                   # 50 Hz of message time, each posture different
-        ros.send(drec, {"elbow_flexion": 0.05 * (i + 1)}, 200.0 + 0.02 * i)
+        sent += ros.send(drec, {"elbow_flexion": 0.05 * (i + 1)}, 200.0 + 0.02 * i)
     during = node.stats.marker_batches
-    assert node.stats.updates == n and node.stats.recomputed == n
+    # a repeated copy is an identical posture: an update, but not recomputed
+    assert n <= node.stats.updates <= sent and node.stats.recomputed == n
     assert 4 <= during <= 8, during      # 0.4 s at 10 Hz (+ a trailing one if the loop stalled)
     # meshes were asked for only on the published updates
     assert node.stats.mesh_updates <= during + 1
@@ -287,11 +297,11 @@ def test_meshes_only_while_someone_subscribes(ros):
         calls.append((meshes, all(m.vertices is None for m in r)))
         return r
     node.scene.update = update
-    for i in range(3):
-        ros.send(drec, {"elbow_flexion": 0.2 * i}, 20.0 + i)
-    # asked for no meshes, and the core built none
-    assert node.stats.updates == 3 and calls == [(False, True)] * 3
-    assert node.stats.mesh_updates == 0 and node.stats.line_updates == 3
+    sent = sum(ros.send(drec, {"elbow_flexion": 0.2 * i}, 20.0 + i) for i in range(3))
+    # asked for no meshes, and the core built none (once per message that arrived)
+    assert 3 <= len(calls) <= sent and calls == [(False, True)] * len(calls)
+    assert node.stats.updates == len(calls)
+    assert node.stats.mesh_updates == 0 and node.stats.line_updates == len(calls)
     assert node.stats.marker_batches == 0
     # action lines and diagnostics still ran
     assert float(values(diag_for(drec, to_stamp(22.0))["muscle_node: biceps"])["length"]) < \
@@ -301,33 +311,6 @@ def test_meshes_only_while_someone_subscribes(ros):
     ros.send(drec, {"elbow_flexion": 1.0}, 30.0)
     wait_markers(mrec, to_stamp(30.0), ["biceps", "triceps", "slider"])
     assert node.stats.mesh_updates >= 1 and calls[-1] == (True, False)
-
-
-def test_core_meshes_become_the_marker_geometry(ros):
-    """Once the core returns vertices/triangles (and colours), markers are their soup."""
-    node = ros.start_muscle_node()
-    rng = np.random.default_rng(3)
-    verts = rng.normal(size=(10, 3))
-    tris = rng.integers(0, 10, size=(7, 3))
-    r = SimpleNamespace(name="biceps", vertices=verts, triangles=tris, colors=None,
-                        nodes=np.zeros((4, 3)), elongation=np.ones(3), length_ratio=0.9)
-    pts, cols = node._soup(r)
-    np.testing.assert_array_equal(pts, verts[tris].reshape(-1, 3))
-    assert cols is None
-    assert node.set_parameters([Parameter("strain_colors", value=True)])[0].successful
-    pts, cols = node._soup(r)                      # no colours from the core: uniform strain
-    assert cols.shape == (21, 4) and np.ptp(cols, axis=0).max() == 0
-    r.colors = rng.uniform(size=(10, 4)).astype(np.float32)
-    pts, cols = node._soup(r)
-    expected = r.colors[tris].reshape(-1, 4).copy()
-    expected[:, 3] = node._cfg["color"][3]            # the colour parameter sets the alpha
-    np.testing.assert_allclose(cols, expected)
-    bad = SimpleNamespace(name="b", length=1.0, rest_length=1.0, residual=0.0,
-                          nodes=np.zeros((2, 3)), elongation=np.ones(1),
-                          vertices=np.array([[np.nan, 0.0, 0.0]]))
-    assert not diag.result_is_finite([bad])
-    bad.vertices = np.zeros((1, 3))
-    assert diag.result_is_finite([bad])
 
 
 def test_latched_array_reaches_late_subscribers(ros):
@@ -389,7 +372,7 @@ def test_parameter_validation(ros):
     assert not node.set_parameters([Parameter("tolerance", value=1)])[0].successful  # int
     assert "mode" in node.set_parameters([Parameter("mode", value="fast")])[0].reason
     assert not node.set_parameters([Parameter("lod", value=2.0)])[0].successful      # read-only
-    sv = node.scene.solver
+    sv = node.scene.options
     assert (sv.mode, sv.tolerance, sv.max_iterations) == ("quasi_static", 1e-6, 40)
 
     # valid changes apply without a restart
@@ -398,7 +381,7 @@ def test_parameter_validation(ros):
                         ("volume_rule", "paper"), ("color", [0.0, 1.0, 0.0, 1.0])]:
         res = node.set_parameters([Parameter(name, value=value)])[0]
         assert res.successful, (name, res.reason)
-    sv = node.scene.solver
+    sv = node.scene.options
     assert (sv.mode, sv.tolerance, sv.max_iterations, sv.time_step, sv.max_gap) == \
         ("dynamic", 1e-3, 7, 0.005, 0.5)
     ros.send(drec, FLEX, 60.0)
@@ -406,7 +389,7 @@ def test_parameter_validation(ros):
     # 0 / empty goes back to the scene file's values
     for name, value in [("mode", ""), ("tolerance", 0.0), ("max_iterations", 0)]:
         assert node.set_parameters([Parameter(name, value=value)])[0].successful
-    sv = node.scene.solver
+    sv = node.scene.options
     assert (sv.mode, sv.tolerance, sv.max_iterations) == ("quasi_static", 1e-6, 40)
 
     # through the parameter service, as `ros2 param set` would
@@ -428,7 +411,7 @@ def test_lod_scales_the_geometry(ros):
         t = 70.0 + lod
         ros.send(drec, FLEX, t)
         counts[lod] = len(wait_markers(mrec, to_stamp(t), ["biceps"])["biceps"].points)
-        mesh = node.scene.spec.muscles[0].mesh
+        mesh = node.scene.model.spec.muscles[0].mesh
         assert (mesh.rings, mesh.sides) == ((12, 8) if lod == 1.0 else (6, 4))
         assert not node.set_parameters([Parameter("lod", value=2.0)])[0].successful
         ros.remove(node)
@@ -449,8 +432,7 @@ def test_reload_service_good_and_broken_file(ros, tmp_path):
     assert res.success and "glider" in res.message
     assert node.scene.muscle_names == ["biceps", "triceps", "glider"]
     # joint positions carried over; the new muscle shows up
-    i = node.scene.joint_names.index("elbow_flexion")
-    assert node.scene.joints.values[i] == pytest.approx(1.2)
+    assert node.scene.joint_positions()["elbow_flexion"] == pytest.approx(1.2)
     wait_markers(mrec, to_stamp(80.0), ["glider"])
 
     path.write_text(TEST_SCENE.replace("bone: torso}", "bone: torsoo}", 1))
@@ -619,15 +601,32 @@ def test_published_markers_are_the_core_meshes_field_by_field(ros):
     assert seen == {"biceps", "triceps", "slider"}
 
 
-def test_volume_ratio_stays_in_the_diagnostics_while_meshes_are_skipped(ros):
+def test_volume_ratio_says_which_update_computed_it(ros):
+    """While meshes are skipped the last volume ratio stays (the keys do not change),
+    and ``volume_ratio_stamp`` names the update whose mesh it comes from."""
     node, mrec, drec = started(ros)
     ros.send(drec, FLEX, 70.0)                          # with a marker subscriber: meshes
     first = values(diag_for(drec, to_stamp(70.0))["muscle_node: biceps"])
-    assert "volume_ratio" in first
-    assert node.set_parameters([Parameter("max_marker_rate", value=0.5)])[0].successful
-    lines_before = node.stats.line_updates
-    ros.send(drec, {"elbow_flexion": 1.25}, 70.1)       # held back by the rate: no mesh
-    assert node.stats.line_updates == lines_before + 1
-    second = values(diag_for(drec, to_stamp(70.1))["muscle_node: biceps"])
+    assert first["volume_ratio_stamp"] == "70.000000000"
+    assert 0.5 < float(first["volume_ratio"]) < 2.0
+    # 0.01 Hz: the next marker update is due 100 s of message time later, and the
+    # held-back posture goes out only after 100 s without input: no mesh in this test
+    assert node.set_parameters([Parameter("max_marker_rate", value=0.01)])[0].successful
+    meshes_before, lines_before = node.stats.mesh_updates, node.stats.line_updates
+    sent = ros.send(drec, {"elbow_flexion": 1.25}, 70.1)
+    assert node.stats.mesh_updates == meshes_before
+    assert lines_before + 1 <= node.stats.line_updates <= lines_before + sent
+    arr = [a for a in drec.snapshot() if (a.header.stamp.sec, a.header.stamp.nanosec)
+           == to_stamp(70.1)][-1]
+    second = values({s.name: s for s in arr.status}["muscle_node: biceps"])
+    assert list(second) == list(first)                  # the same keys, in the same order
     assert second["volume_ratio"] == first["volume_ratio"]
+    assert second["volume_ratio_stamp"] == "70.000000000"   # older than the array's stamp
+    assert (arr.header.stamp.sec, arr.header.stamp.nanosec) == (70, 100_000_000)
     assert second["length"] != first["length"]
+    # the next mesh brings a fresh ratio with its own stamp
+    assert node.set_parameters([Parameter("max_marker_rate", value=0.0)])[0].successful
+    ros.send(drec, {"elbow_flexion": 1.3}, 70.2)
+    third = values(diag_for(drec, to_stamp(70.2))["muscle_node: biceps"])
+    assert third["volume_ratio_stamp"] == "70.200000000"
+    assert third["volume_ratio"] != first["volume_ratio"]

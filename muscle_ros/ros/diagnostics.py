@@ -4,7 +4,9 @@ What it is for: :func:`muscle_report` turns one :class:`~muscle_ros.model.Muscle
 into a level, a message and numeric key/values (plain Python, unit-testable);
 :func:`to_status` / :func:`diagnostic_array` wrap reports in
 ``diagnostic_msgs`` messages (message classes only, no rclpy node).
-:func:`strain_rgba` maps length ratios to colours for the markers.
+:class:`VolumeRatios` remembers each muscle's newest mesh volume ratio and the
+stamp of the update that computed it. :func:`result_is_finite` is the node's
+one check that every number it would publish is finite.
 
 Conventions (PlotJuggler and rqt_runtime_monitor read them):
 
@@ -27,18 +29,13 @@ import numpy as np
 
 __all__ = [
     "OK", "WARN", "ERROR", "STALE",
-    "MuscleReport", "muscle_report", "result_is_finite", "strain_rgba",
+    "MuscleReport", "muscle_report", "result_is_finite", "VolumeRatios", "stamp_text",
     "to_status", "diagnostic_array", "level_byte",
 ]
 
 OK, WARN, ERROR, STALE = "ok", "warn", "error", "stale"
 _SEVERITY = {OK: 0, WARN: 1, ERROR: 2, STALE: 3}
 
-# Diverging strain map (the ends of matplotlib's "coolwarm"): shortened muscles
-# turn blue, lengthened ones red, at the limits of their physiological range.
-_SHORT_RGB = np.array([0.230, 0.299, 0.754])
-_REST_RGB = np.array([0.865, 0.865, 0.865])
-_LONG_RGB = np.array([0.706, 0.016, 0.150])
 
 
 def fmt(value) -> str:
@@ -67,34 +64,83 @@ class MuscleReport:
         return _SEVERITY[self.level]
 
 
+def _finite(a) -> bool:
+    """Every value of the array ``a`` is finite (min/max propagate NaN and see Inf)."""
+    a = np.asarray(a)
+    return a.size == 0 or bool(np.isfinite(a.min()) and np.isfinite(a.max()))
+
+
 def result_is_finite(result) -> bool:
     """True when every number the node would publish for ``result`` (an
-    ``UpdateResult``) is finite: nodes, lengths, elongations, residual, and the
-    mesh vertices when present."""
+    ``UpdateResult``) is finite: per muscle the nodes, length, rest length,
+    elongations, residual and, when present, the mesh vertices, colours and
+    volumes. The node runs this once per update, before it publishes anything."""
     for m in result:
         if not (math.isfinite(m.length) and math.isfinite(m.rest_length)
                 and math.isfinite(m.residual)):
             return False
-        if not np.isfinite(m.nodes).all() or not np.isfinite(m.elongation).all():
+        if not (_finite(m.nodes) and _finite(m.elongation)):
             return False
-        v = getattr(m, "vertices", None)
-        if v is not None and not np.isfinite(v).all():
-            return False
+        for name in ("vertices", "colors", "frames"):
+            v = getattr(m, name, None)
+            if v is not None and not _finite(v):
+                return False
+        for name in ("volume", "rest_volume"):
+            v = getattr(m, name, None)
+            if v is not None and not math.isfinite(v):
+                return False
     return True
 
 
-def muscle_report(m, shortening: float, lengthening: float,
-                  last_volume_ratio: float | None = None) -> MuscleReport:
+def stamp_text(sec: int, nanosec: int) -> str:
+    """A ``builtin_interfaces/Time`` as a numeric string of seconds, exact to the
+    nanosecond (``'70.100000000'``): ``'%.9g'`` of a float would round a wall-clock
+    stamp to the second."""
+    return f"{int(sec)}.{int(nanosec):09d}"
+
+
+class VolumeRatios:
+    """Each muscle's newest mesh volume / rest volume, with the stamp of the update
+    that computed it (meshes are built only on some updates; see the node).
+
+    :meth:`record` takes an update's result and its stamp: muscles with a closed
+    mesh in the result get a new ratio, stamped, unless the result repeats the
+    previous one (``recomputed`` False, an identical posture), which keeps the
+    stamp of the update that did compute it.
+    """
+
+    def __init__(self):
+        self._last: dict = {}
+
+    def record(self, result, stamp) -> None:
+        recomputed = getattr(result, "recomputed", True)
+        for m in result:
+            vol, rest = getattr(m, "volume", None), getattr(m, "rest_volume", None)
+            if vol is not None and rest and (recomputed or m.name not in self._last):
+                self._last[m.name] = (float(vol) / float(rest), (int(stamp[0]), int(stamp[1])))
+
+    def get(self, name: str):
+        """``(ratio, (sec, nanosec))`` of ``name``, or None before its first mesh."""
+        return self._last.get(name)
+
+    def clear(self) -> None:
+        self._last.clear()
+
+
+def muscle_report(m, shortening: float, lengthening: float, volume=None) -> MuscleReport:
     """Report for one muscle result ``m`` (a ``MuscleResult``).
 
     shortening, lengthening : float
         The physiological range: OK while ``1 - shortening <= length / rest_length
         <= 1 + lengthening``, WARN outside.
+    volume : ``(ratio, (sec, nanosec))`` or None
+        The muscle's newest mesh volume ratio and the stamp of the update that
+        computed it (:meth:`VolumeRatios.get`).
 
     Values (in this order): length, rest_length, length_ratio, elongation_min,
-    elongation_max, elongation_mean, volume_ratio (of this update's mesh, else
-    ``last_volume_ratio``, the last one computed, so the keys stay the same while
-    meshes are skipped; absent before any mesh), iterations, residual.
+    elongation_max, elongation_mean, volume_ratio and volume_ratio_stamp (both
+    from the first mesh on, so the keys stay the same while meshes are skipped;
+    the stamp says which update the ratio belongs to), iterations, residual.
     """
     length, rest = float(m.length), float(m.rest_length)
     ratio = length / rest if rest > 0 else float("nan")
@@ -103,17 +149,19 @@ def muscle_report(m, shortening: float, lengthening: float,
         e_min, e_max, e_mean = float(e.min()), float(e.max()), float(e.mean())
     else:
         e_min = e_max = e_mean = ratio
-    vol, rvol = getattr(m, "volume", None), getattr(m, "rest_volume", None)
-    vratio = float(vol) / float(rvol) if vol is not None and rvol else last_volume_ratio
     raw = [("length", length), ("rest_length", rest), ("length_ratio", ratio),
            ("elongation_min", e_min), ("elongation_max", e_max), ("elongation_mean", e_mean)]
-    if vratio is not None:
-        raw.append(("volume_ratio", vratio))
+    stamp = None
+    if volume is not None:
+        raw.append(("volume_ratio", float(volume[0])))
+        stamp = stamp_text(*volume[1])
     raw += [("iterations", int(m.iterations)), ("residual", float(m.residual))]
     values, bad = [], []
     for key, val in raw:
         if isinstance(val, int) or math.isfinite(val):
             values.append((key, fmt(val)))
+            if key == "volume_ratio":
+                values.append(("volume_ratio_stamp", stamp))
         else:
             bad.append(key)
     lo, hi = 1.0 - shortening, 1.0 + lengthening
@@ -130,24 +178,6 @@ def muscle_report(m, shortening: float, lengthening: float,
     else:
         level, msg = OK, f"{ratio:.3f} x rest length"
     return MuscleReport(m.name, level, msg, values, ratio)
-
-
-def strain_rgba(ratio, shortening: float, lengthening: float, alpha: float = 1.0) -> np.ndarray:
-    """Colours for length ratios (current / rest): grey at 1, blue at
-    ``1 - shortening`` and below, red at ``1 + lengthening`` and above.
-
-    ratio : array_like (...,) float; NaN maps to the rest colour.
-    Returns (..., 4) float32 in [0, 1].
-    """
-    r = np.asarray(ratio, dtype=np.float64)
-    r = np.where(np.isfinite(r), r, 1.0)
-    s = np.clip((1.0 - r) / max(shortening, 1e-9), 0.0, 1.0)[..., None]
-    g = np.clip((r - 1.0) / max(lengthening, 1e-9), 0.0, 1.0)[..., None]
-    rgb = _REST_RGB + s * (_SHORT_RGB - _REST_RGB) + g * (_LONG_RGB - _REST_RGB)
-    out = np.empty(r.shape + (4,), dtype=np.float32)
-    out[..., :3] = np.clip(rgb, 0.0, 1.0)
-    out[..., 3] = min(max(float(alpha), 0.0), 1.0)
-    return out
 
 
 def level_byte(level: str) -> bytes:

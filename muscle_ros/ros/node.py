@@ -2,8 +2,12 @@
 
 A thin adapter around the pure core (:mod:`muscle_ros.model`): one message ->
 ``dict`` of joint positions (:mod:`.joint_input`) -> ``scene.update`` -> numpy
-arrays -> serialized Markers (:mod:`.marker_codec`, no Python object per
-vertex) and diagnostics (:mod:`.diagnostics`).
+arrays -> serialized Markers (:mod:`.markers`: mesh or fallback tube, strain
+colours, level of detail; :mod:`.marker_codec`: no Python object per vertex)
+and diagnostics (:mod:`.diagnostics`). This module holds the parameters, the
+JointState callback and the publishing; it uses the core only through the
+public ``Scene`` API (``update``, ``set_options``, ``set_joints``,
+``joint_positions``, ``model.spec``).
 
 Topics (relative names, so a namespace or remapping moves them):
 
@@ -23,27 +27,67 @@ no recomputation of an identical posture (the core's ``recomputed`` flag) and
 no republication of identical markers, meshes only while somebody subscribes
 to a marker topic and only on the updates that are published
 (``max_marker_rate``); action lines and diagnostics run on every message.
+
+Ctrl-C (SIGINT) and SIGTERM only *request* a stop: :func:`main` leaves its spin
+loop at the next wake-up (at most :data:`SPIN_PERIOD_SEC` later), destroys the
+node and shuts the context down once, and returns 0. No exception is thrown
+into a callback or into the executor's wait. Run as ``python -m
+muscle_ros.ros.node`` the request is honoured from the first line of this
+module on, before the slow imports.
 """
 from __future__ import annotations
+
+import signal
+
+
+class _StopRequest:
+    """SIGINT / SIGTERM asked the process to stop. The handler only sets a plain
+    attribute (no lock a handler could deadlock on, no exception raised wherever
+    the main thread happens to be)."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.requested = False
+        self._previous = None
+
+    def __call__(self, signum, frame) -> None:
+        self.requested = True
+
+    def install(self) -> None:
+        if self._previous is None:
+            self._previous = {s: signal.signal(s, self) for s in self.SIGNALS}
+
+    def restore(self) -> None:
+        if self._previous is not None:
+            for s, handler in self._previous.items():
+                signal.signal(s, handler)
+            self._previous = None
+        self.requested = False
+
+
+_STOP = _StopRequest()
+if __name__ == "__main__":       # python -m muscle_ros.ros.node: before the slow imports
+    _STOP.install()
 
 import math
 import os
 import threading
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
 from rclpy.qos_overriding_options import QoSOverridingOptions
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
@@ -52,10 +96,10 @@ from ..model import Scene, SceneError, bundled_scene_path
 from ..model.scene_file import SOLVER_MODES, load_scene_file, load_scene_text
 from . import diagnostics as diag
 from .joint_input import EMPTY, INVALID, MISMATCH, NO_POSITIONS, JointInput
-from .marker_codec import TriangleListEncoder, encode_delete_all, encode_marker_array
+from .marker_codec import encode_marker_array
+from .markers import MuscleMarkers, apply_lod
 
-__all__ = ["MuscleNode", "main", "load_scene", "action_line_tube", "NodeStats",
-           "VOLUME_RULES"]
+__all__ = ["MuscleNode", "main", "load_scene", "NodeStats", "PARAMETERS", "VOLUME_RULES"]
 
 NODE_NAME = "muscle_node"
 #: Seconds between two logs of the same warning.
@@ -63,6 +107,15 @@ THROTTLE_SEC = 5.0
 ARRAY_PERIOD = 1.0          # s: the latched MarkerArray is refreshed at most this often
 #: Period of the housekeeping timer (late subscribers, trailing markers).
 HOUSEKEEPING_SEC = 0.1
+#: The stream counts as idle (trailing markers may go out) after this long without
+#: input, or one marker period when that is longer.
+IDLE_SEC = 0.05
+#: s of message time: slack when comparing against a marker period (stamps are ns).
+STAMP_SLACK_SEC = 1e-9
+#: Longest wait of main()'s spin loop, so a stop request is seen this soon.
+SPIN_PERIOD_SEC = 0.1
+#: Queue depths: markers (reliable), latched array, diagnostics.
+MARKER_DEPTH, ARRAY_DEPTH, DIAGNOSTICS_DEPTH = 20, 1, 10
 from ..model.mesh import RULES as VOLUME_RULES  # noqa: E402
 DEFAULT_COLOR = [0.80, 0.25, 0.25, 1.0]
 
@@ -89,91 +142,7 @@ def load_scene(scene_file: str = "", scene_yaml: str = "", muscles=None,
         path = scene_file or bundled_scene_path()
         spec = load_scene_file(path)
         label = os.path.basename(path)
-    if lod != 1.0:
-        for m in spec.muscles:
-            m.mesh = replace(m.mesh, rings=max(2, int(round(m.mesh.rings * lod))),
-                             sides=max(3, int(round(m.mesh.sides * lod))))
-    return Scene(spec, list(muscles) if muscles else None), label
-
-
-# ----------------------------------------------------------------------------
-# Fallback geometry for a muscle without a surface mesh: a thin tube along its line
-# ----------------------------------------------------------------------------
-_TUBE_TRIANGLES: dict = {}
-
-
-def _tube_triangles(n: int, sides: int) -> np.ndarray:
-    """(2 sides (n-1), 3) int triangles of an open tube of ``n`` rings, outward."""
-    key = (n, sides)
-    tri = _TUBE_TRIANGLES.get(key)
-    if tri is None:
-        i, k = np.meshgrid(np.arange(n - 1), np.arange(sides), indexing="ij")
-        a = i * sides + k
-        b = i * sides + (k + 1) % sides
-        c = a + sides
-        d = b + sides
-        tri = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3),
-                              np.stack([b, d, c], -1).reshape(-1, 3)]).astype(np.intp)
-        _TUBE_TRIANGLES[key] = tri
-    return tri
-
-
-def _ring(sides: int):
-    ring = _RINGS.get(sides)
-    if ring is None:
-        ang = np.linspace(0.0, 2.0 * np.pi, sides, endpoint=False)
-        ring = _RINGS[sides] = (np.cos(ang)[None, :, None], np.sin(ang)[None, :, None])
-    return ring
-
-
-_RINGS: dict = {}
-
-
-def _unit_rows(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    ln = np.sqrt(np.einsum("ij,ij->i", v, v))
-    return v / np.maximum(ln, 1e-300)[:, None], ln
-
-
-def action_line_tube(nodes: np.ndarray, radius: float, sides: int):
-    """A tube of ``radius`` around the polyline ``nodes`` (n, 3).
-
-    Returns ``(vertices (n * sides, 3), triangles (2 sides (n-1), 3) int)``:
-    ring ``i`` (vertices ``i*sides ... i*sides + sides - 1``) around node ``i``,
-    normal to the line there. Used for muscles the core gives no mesh; the
-    rings' orientation comes from one reference axis per line (a preview, not
-    the paper's frames).
-    """
-    x = np.asarray(nodes, dtype=np.float64)
-    n = len(x)
-    if n < 2:
-        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.intp)
-    t = np.empty_like(x)
-    t[1:-1] = x[2:] - x[:-2]
-    t[0], t[-1] = x[1] - x[0], x[-1] - x[-2]
-    t, ln = _unit_rows(t)
-    t[ln < 1e-12] = (0.0, 0.0, 1.0)
-    # the reference axis least aligned with the line, projected normal to each tangent
-    ref = np.eye(3)[int(np.argmin(np.abs(t.sum(axis=0))))]
-    normals, ln = _unit_rows(ref - t * (t @ ref)[:, None])
-    if (ln < 1e-6).any():                       # a tangent along the reference axis
-        alt = np.eye(3)[(int(np.argmax(ref)) + 1) % 3]
-        bad = ln < 1e-6
-        normals[bad] = _unit_rows(alt - t[bad] * (t[bad] @ alt)[:, None])[0]
-    binormals = np.empty_like(t)
-    binormals[:, 0] = t[:, 1] * normals[:, 2] - t[:, 2] * normals[:, 1]
-    binormals[:, 1] = t[:, 2] * normals[:, 0] - t[:, 0] * normals[:, 2]
-    binormals[:, 2] = t[:, 0] * normals[:, 1] - t[:, 1] * normals[:, 0]
-    c, s = _ring(sides)
-    verts = x[:, None, :] + radius * (c * normals[:, None, :] + s * binormals[:, None, :])
-    return verts.reshape(-1, 3), _tube_triangles(n, sides)
-
-
-def _node_ratio(elongation: np.ndarray) -> np.ndarray:
-    """Per-node elongation (n,) from per-segment (n-1,): mean of the neighbours."""
-    e = np.asarray(elongation, dtype=np.float64)
-    if e.size == 0:
-        return np.ones(1)
-    return np.concatenate([e[:1], 0.5 * (e[:-1] + e[1:]), e[-1:]])
+    return Scene(apply_lod(spec, lod), list(muscles) if muscles else None), label
 
 
 # ----------------------------------------------------------------------------
@@ -195,7 +164,7 @@ class _MarkerGate:
     def due(self, t: float | None) -> bool:
         if self.rate <= 0 or t is None or self.last is None or t < self.last:
             return True
-        return t - self.last >= self.period - 1e-9
+        return t - self.last >= self.period - STAMP_SLACK_SEC
 
     def mark(self, t: float | None) -> None:
         self.last = t
@@ -251,9 +220,8 @@ class _Loaded:
     scene: Scene
     label: str
     joint_input: JointInput
-    encoders: dict
-    ranges: dict                 # muscle -> (shortening, lengthening)
-    tube: dict                   # muscle -> (radius, sides)
+    markers: MuscleMarkers
+    rest_joints: dict            # joint -> value at rest (where an update error returns)
     unknown_reported: bool = False
 
 
@@ -287,7 +255,7 @@ PARAMETERS = {
         "Level of detail: factor on every muscle mesh's rings and sides (needs a restart).",
         read_only=True, frange=(0.1, 4.0))),
     "mode": ("", _descriptor("Solver mode; empty: the scene's.",
-                             constraints="'', 'quasi_static' or 'dynamic'")),
+                             constraints="'' or one of " + ", ".join(SOLVER_MODES))),
     "tolerance": (0.0, _descriptor("Newton residual tolerance; 0: the scene's.",
                                    frange=(0.0, 1.0))),
     "max_iterations": (0, _descriptor("Newton iterations per posture (per step when dynamic); "
@@ -304,28 +272,39 @@ PARAMETERS = {
     "color": (list(DEFAULT_COLOR), _descriptor(
         "Marker colour RGBA, each in [0, 1].", constraints="4 values in [0, 1]")),
     "volume_rule": ("volume", _descriptor(
-        "Radial scaling rule of the meshes.",
-        constraints="'volume' (1/sqrt(e), keeps volume), 'paper' (sqrt(e)), "
-                    "'exact' (volume rule plus an exact-volume factor)")),
+        "Radial scaling rule of the meshes: 'volume' (1/sqrt(e), keeps volume), "
+        "'paper' (sqrt(e)), 'exact' (volume rule plus an exact-volume factor).",
+        constraints="one of " + ", ".join(VOLUME_RULES))),
     "diagnostics_rate": (1.0, _descriptor("Rate of the /diagnostics aggregate (Hz); 0: off.",
                                           frange=(0.0, 100.0))),
 }
 _RELOAD_KEYS = ("scene_file", "scene_yaml", "muscles")
+#: Parameters that are core options (``scene.set_options``); the solver ones take
+#: the scene file's value at 0 / "".
 _SOLVER_KEYS = ("mode", "tolerance", "max_iterations", "time_step", "max_gap")
+_OPTION_KEYS = _SOLVER_KEYS + ("volume_rule", "strain_colors")
+#: Parameters that change what the markers look like.
+_MARKER_KEYS = ("frame_id", "color", "strain_colors", "volume_rule")
 
 
 def _validate(cfg: dict) -> str | None:
-    """Reason why ``cfg`` is invalid, or None. Ranges are checked by rclpy."""
-    if cfg["mode"] not in ("",) + tuple(SOLVER_MODES):
-        return f"mode must be one of {('',) + tuple(SOLVER_MODES)}, got '{cfg['mode']}'"
+    """Reason why the node's own parameters in ``cfg`` are invalid, or None.
+    Ranges are checked by rclpy, the core options by ``scene.set_options``."""
     c = cfg["color"]
     if len(c) != 4 or not all(math.isfinite(v) and 0.0 <= v <= 1.0 for v in c):
         return f"color must be 4 values (RGBA) in [0, 1], got {list(c)}"
-    if cfg["volume_rule"] not in VOLUME_RULES:
-        return f"volume_rule must be one of {tuple(VOLUME_RULES)}, got '{cfg['volume_rule']}'"
     if len(set(cfg["muscles"])) != len(cfg["muscles"]):
         return f"muscles lists a name twice: {cfg['muscles']}"
     return None
+
+
+def _options(cfg: dict, solver) -> dict:
+    """The core options ``cfg`` asks for (``scene.set_options`` keywords); ``solver``
+    is the scene file's solver section, used where a parameter is 0 / ""."""
+    out = {k: cfg[k] or getattr(solver, k) for k in _SOLVER_KEYS}
+    out["volume_rule"] = cfg["volume_rule"]
+    out["strain_colors"] = bool(cfg["strain_colors"])
+    return out
 
 
 # ----------------------------------------------------------------------------
@@ -348,22 +327,21 @@ class MuscleNode(Node):
         if reason:
             raise ValueError(f"invalid parameter: {reason}")
         self._m = self._build(self._cfg)
-        self._apply_solver(self._m.scene)
         self._gate = _MarkerGate(self._cfg["max_marker_rate"])
         self._markers_current = False
         self._delete_pending = True       # clear what a previous run left in RViz
         self._array_blobs = None          # the newest scene for the latched array
-        self._volume_ratio = {}           # muscle -> last mesh volume / rest volume
-        self._array_sent = -1e9           # monotonic time of the last array
+        self._volumes = diag.VolumeRatios()
+        self._array_sent = -math.inf      # monotonic time of the last array
         self._last_stamp = (0, 0)
         self._last_t: float | None = None
         self._last_input_mono = -math.inf
         self._reports: list = []
         self._agg_prev = (time.monotonic(), 0, 0)
 
-        reliable = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE,
+        reliable = QoSProfile(depth=MARKER_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                               history=HistoryPolicy.KEEP_LAST)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+        latched = QoSProfile(depth=ARRAY_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL,
                              history=HistoryPolicy.KEEP_LAST)
         overridable = QoSOverridingOptions.with_default_policies()
@@ -371,8 +349,9 @@ class MuscleNode(Node):
                                                  qos_overriding_options=overridable)
         self._array_pub = self.create_publisher(MarkerArray, "muscle_markers_array", latched,
                                                 qos_overriding_options=overridable)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "muscle_diagnostics", 10)
-        self._agg_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "muscle_diagnostics",
+                                               DIAGNOSTICS_DEPTH)
+        self._agg_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_DEPTH)
         self._sub = self.create_subscription(
             JointState, "joint_states", self._on_joint_state, qos_profile_sensor_data,
             qos_overriding_options=QoSOverridingOptions.with_default_policies())
@@ -404,46 +383,30 @@ class MuscleNode(Node):
 
     @property
     def frame_id(self) -> str:
-        return self._cfg["frame_id"] or self._m.scene.frame_id
+        return self._frame_id(self._cfg, self._m.scene)
+
+    @staticmethod
+    def _frame_id(cfg: dict, scene: Scene) -> str:
+        return cfg["frame_id"] or scene.model.spec.frame_id
 
     def _build(self, cfg: dict) -> _Loaded:
+        """A scene for ``cfg`` with its options applied; raises on a bad scene
+        (SceneError, OSError, KeyError) or option (ValueError)."""
         scene, label = load_scene(cfg["scene_file"], cfg["scene_yaml"], cfg["muscles"],
                                   cfg["lod"])
-        frame = cfg["frame_id"] or scene.frame_id
-        encoders = {n: TriangleListEncoder(n, 0, frame, cfg["color"]) for n in scene.muscle_names}
-        specs = {m.name: m for m in scene.spec.muscles}
-        ranges = {n: (specs[n].shortening, specs[n].lengthening) for n in scene.muscle_names}
-        tube = {n: (specs[n].mesh.tendon_radius, specs[n].mesh.sides) for n in scene.muscle_names}
+        spec = scene.model.spec
+        scene.set_options(**_options(cfg, spec.solver))
+        markers = MuscleMarkers(spec.muscles, scene.muscle_names, self._frame_id(cfg, scene),
+                                cfg["color"], cfg["strain_colors"])
         last_t = self._m.joint_input.last_t if hasattr(self, "_m") else None
-        loaded = _Loaded(scene, label, JointInput(scene.joint_names, last_t), encoders, ranges,
-                         tube)
-        self._apply_volume_rule(scene, cfg["volume_rule"])
-        return loaded
-
-    def _apply_solver(self, scene: Scene) -> None:
-        """Apply the solver parameters (0 / empty: keep the scene file's value)."""
-        base = scene.spec.solver
-        sv = scene.solver
-        sv.mode = self._cfg["mode"] or base.mode
-        sv.tolerance = self._cfg["tolerance"] or base.tolerance
-        sv.max_iterations = self._cfg["max_iterations"] or base.max_iterations
-        sv.time_step = self._cfg["time_step"] or base.time_step
-        sv.max_gap = self._cfg["max_gap"] or base.max_gap
-        scene.state.q_last = None        # the next posture is recomputed with them
-
-    def _apply_volume_rule(self, scene: Scene, rule: str) -> None:
-        """The mesh options the core computes: volume rule and per-vertex strain colours."""
-        scene.volume_rule = rule
-        scene.strain_colors = bool(self._cfg["strain_colors"])
+        return _Loaded(scene, label, JointInput(scene.joint_names, last_t), markers,
+                       scene.joint_positions())
 
     def _install(self, new: _Loaded) -> None:
         """Swap in a new scene, keeping the joint positions the old one had."""
-        old = self._m.scene
-        carried = dict(zip(old.joints.names, old.joints.values.tolist()))
-        new.scene.joints.set(carried)
+        new.scene.set_joints(self._m.scene.joint_positions())
         self._m = new
-        self._volume_ratio = {}           # a new scene has new rest volumes
-        self._apply_solver(new.scene)
+        self._volumes.clear()             # a new scene has new rest volumes
         self._reports = []
         self._markers_current = False
         self._delete_pending = True
@@ -468,30 +431,29 @@ class MuscleNode(Node):
                 return SetParametersResult(successful=False, reason=reason)
             changed = {k for k in ours if cfg[k] != self._cfg[k]}
             new = None
-            if changed & set(_RELOAD_KEYS):
-                try:
+            try:
+                if changed & set(_RELOAD_KEYS):
                     new = self._build(cfg)
-                except (SceneError, OSError, KeyError, ValueError) as exc:
-                    return SetParametersResult(successful=False,
-                                               reason=f"scene not changed: {_one_line(exc)}")
+                elif changed & set(_OPTION_KEYS):
+                    # validated by the core; on ValueError nothing has changed
+                    self._m.scene.set_options(**_options(cfg, self._m.scene.model.spec.solver))
+            except ValueError as exc:
+                return SetParametersResult(successful=False, reason=_one_line(exc))
+            except (SceneError, OSError, KeyError) as exc:
+                return SetParametersResult(successful=False,
+                                           reason=f"scene not changed: {_one_line(exc)}")
             self._cfg = cfg
             if new is not None:
                 self._install(new)
                 self.get_logger().info(f"scene {new.label}: muscles {new.scene.muscle_names}")
-            if changed & set(_SOLVER_KEYS):
-                self._apply_solver(self._m.scene)
             if "max_marker_rate" in changed:
                 self._gate.rate = cfg["max_marker_rate"]
-            if changed & {"frame_id", "color"}:
-                for enc in self._m.encoders.values():
-                    enc.frame_id = self.frame_id
-                    enc.color_rgba = cfg["color"]
-            if "volume_rule" in changed or "strain_colors" in changed:
-                self._apply_volume_rule(self._m.scene, cfg["volume_rule"])
-                self._m.scene.state.q_last = None
+            markers = self._m.markers
+            markers.frame_id, markers.color = self.frame_id, cfg["color"]
+            markers.strain = bool(cfg["strain_colors"])
             if "diagnostics_rate" in changed:
                 self._set_agg_timer(cfg["diagnostics_rate"])
-            if changed & {"frame_id", "color", "strain_colors", "volume_rule"}:
+            if changed & set(_MARKER_KEYS):
                 self._markers_current = False
         return SetParametersResult(successful=True)
 
@@ -505,10 +467,11 @@ class MuscleNode(Node):
                 self.stats.errors += 1
                 if self._throttle.ready("error"):
                     self.stats.warned("error")
-                    self.get_logger().error(f"update failed ({_one_line(exc)}); scene reset to "
-                                            "its rest posture", throttle_duration_sec=THROTTLE_SEC)
+                    self.get_logger().error(f"update failed ({_one_line(exc)}); joints back "
+                                            "to their rest values",
+                                            throttle_duration_sec=THROTTLE_SEC)
                 try:
-                    self._m.scene.reset()
+                    self._m.scene.set_joints(self._m.rest_joints)
                 except Exception:           # noqa: BLE001
                     pass
 
@@ -557,18 +520,11 @@ class MuscleNode(Node):
                 log.warning(f"time went backwards by {sample.time_jump:.3f} s (a bag loop?): "
                             "dynamic state reset", throttle_duration_sec=THROTTLE_SEC)
         t = sample.t
-        due = self._gate.due(t)
-        want = due and self._marker_subscribers() > 0
-        result = self._update(sample.positions, t, want)
+        want = self._gate.due(t) and self._marker_subscribers() > 0
         st.updates += 1
         self._last_input_mono = time.monotonic()
-        if result.posture_rejected or not diag.result_is_finite(result):
-            st.bad_results += 1
-            if self._throttle.ready("bad_result"):
-                st.warned("bad_result")
-                log.warning("the model could not use this posture (non-finite or absurd "
-                            "numbers: a joint far out of range?); it kept the last state, "
-                            "nothing published", throttle_duration_sec=THROTTLE_SEC)
+        result = self._update(sample.positions, t, want, stamp)
+        if result is None:
             return
         self._last_stamp, self._last_t = stamp, t
         if result.recomputed:
@@ -582,87 +538,51 @@ class MuscleNode(Node):
     def _marker_subscribers(self) -> int:
         return self._marker_pub.get_subscription_count() + self._array_pub.get_subscription_count()
 
-    def _update(self, positions: dict, t, meshes: bool):
-        scene = self._m.scene
+    def _update(self, positions: dict, t, meshes: bool, stamp):
+        """One core update; the result, or None when it must not be published.
+
+        This is the node's one finiteness check: a result the core rejected, or
+        with any number that is not finite, is counted, warned about (throttled)
+        and not published; the core has kept its last state.
+        """
         if meshes:
             self.stats.mesh_updates += 1
         else:
             self.stats.line_updates += 1
-        return scene.update(positions, t, meshes=meshes)
+        result = self._m.scene.update(positions, t, meshes=meshes)
+        if result.posture_rejected or not diag.result_is_finite(result):
+            self.stats.bad_results += 1
+            if self._throttle.ready("bad_result"):
+                self.stats.warned("bad_result")
+                self.get_logger().warning(
+                    "the model could not use this posture (non-finite or absurd numbers: a "
+                    "joint far out of range?); it kept the last state, nothing published",
+                    throttle_duration_sec=THROTTLE_SEC)
+            return None
+        if meshes:
+            self._volumes.record(result, stamp)
+        return result
 
     # -- output -------------------------------------------------------------
+    def _report(self, r):
+        return diag.muscle_report(r, *self._m.markers.ranges[r.name], self._volumes.get(r.name))
+
     def _publish_diagnostics(self, result, stamp) -> None:
         m, name = self._m, self.get_name()
-        last = self._volume_ratio
-        for r in result:                    # remembered while meshes are skipped
-            if r.volume is not None and r.rest_volume:
-                last[r.name] = r.volume / r.rest_volume
-        reports = [diag.muscle_report(r, *m.ranges[r.name], last.get(r.name)) for r in result]
-        self._reports = reports
-        statuses = [diag.report_status(r, name, m.label) for r in reports]
+        self._reports = [self._report(r) for r in result]
+        statuses = [diag.report_status(r, name, m.label) for r in self._reports]
         self._diag_pub.publish(diag.diagnostic_array(statuses, *stamp, self.frame_id))
         self.stats.diagnostics += 1
 
-    def _indexed(self, r):
-        """(points (V,3), colours (V,4) or None, triangles (T,3) or None) of one muscle:
-        with triangles the encoder gathers the soup straight into the message."""
-        verts, tris = getattr(r, "vertices", None), getattr(r, "triangles", None)
-        strain = self._cfg["strain_colors"]
-        if verts is None or tris is None or (strain and getattr(r, "colors", None) is None):
-            pts, cols = self._soup(r)
-            return pts, cols, None
-        if not strain:
-            return verts, None, tris
-        c = np.clip(np.asarray(r.colors, dtype=np.float32), 0.0, 1.0)
-        c[:, 3] = self._cfg["color"][3]
-        return verts, c, tris
-
-    def _soup(self, r):
-        """Triangle soup (3k, 3) and colours (3k, 4) or None of one muscle result."""
-        strain = self._cfg["strain_colors"]
-        lo, hi = self._m.ranges[r.name]
-        alpha = self._cfg["color"][3]
-        verts, tris = getattr(r, "vertices", None), getattr(r, "triangles", None)
-        if verts is not None and tris is not None:
-            pts = verts[tris].reshape(-1, 3)
-            if not strain:
-                return pts, None
-            cols = getattr(r, "colors", None)
-            if cols is None:
-                cols = np.broadcast_to(diag.strain_rgba(r.length_ratio, lo, hi, alpha),
-                                       (len(pts), 4))
-                return pts, cols
-            c = np.clip(np.asarray(cols)[tris].reshape(-1, 4), 0.0, 1.0)
-            c[:, 3] = alpha
-            return pts, c
-        radius, sides = self._m.tube[r.name]
-        verts, tris = action_line_tube(r.nodes, radius, sides)
-        pts = verts[tris].reshape(-1, 3)
-        if not strain:
-            return pts, None
-        ring = diag.strain_rgba(_node_ratio(r.elongation), lo, hi, alpha)
-        vcols = np.repeat(ring, sides, axis=0)
-        return pts, vcols[tris].reshape(-1, 4)
-
     def _publish_markers(self, result, stamp) -> None:
-        m = self._m
+        markers = self._m.markers
         sec, nsec = stamp
-        blobs = [encode_delete_all(sec, nsec, self.frame_id)]
+        blobs = [markers.delete_all(sec, nsec)] + markers.encode(result, sec, nsec)
         if self._delete_pending:
             self._marker_pub.publish(blobs[0])
             self._delete_pending = False
-        for r in result:
-            pts, cols, tris = self._indexed(r)
-            try:
-                data = m.encoders[r.name].encode(sec, nsec, pts, cols, indices=tris)
-            except ValueError as exc:        # a non-finite vertex: skip this muscle
-                if self._throttle.ready("marker"):
-                    self.stats.warned("marker")
-                    self.get_logger().warning(f"marker of '{r.name}' not published: {exc}",
-                                              throttle_duration_sec=THROTTLE_SEC)
-                continue
+        for data in blobs[1:]:
             self._marker_pub.publish(data)
-            blobs.append(data)
         # the latched array is the whole scene (DELETEALL first, then every muscle) for
         # late subscribers: refreshed at most every ARRAY_PERIOD s of wall time, the
         # housekeeping timer sends the newest one when a refresh was held back
@@ -688,10 +608,15 @@ class MuscleNode(Node):
                 self._publish_array()
             if self._markers_current or self._marker_subscribers() == 0:
                 return
-            if time.monotonic() - self._last_input_mono < max(self._gate.period, 0.05):
+            if time.monotonic() - self._last_input_mono < max(self._gate.period, IDLE_SEC):
                 return                      # still streaming: the next due update publishes
             try:
-                result = self._update({}, self._last_t, True)
+                result = self._update({}, self._last_t, True, self._last_stamp)
+                if result is None:
+                    return
+                if not self._reports:
+                    self._reports = [self._report(r) for r in result]
+                self._publish_markers(result, self._last_stamp)
             except Exception as exc:        # noqa: BLE001
                 self.stats.errors += 1
                 if self._throttle.ready("error"):
@@ -699,22 +624,17 @@ class MuscleNode(Node):
                     self.get_logger().error(f"update failed ({_one_line(exc)})",
                                             throttle_duration_sec=THROTTLE_SEC)
                 return
-            if diag.result_is_finite(result):
-                if not self._reports:
-                    self._reports = [diag.muscle_report(r, *self._m.ranges[r.name])
-                                     for r in result]
-                self._publish_markers(result, self._last_stamp)
-                self._gate.mark(self._last_t)
+            self._gate.mark(self._last_t)
 
     def _on_aggregate(self) -> None:
         with self._lock:
             st, name, m = self.stats, self.get_name(), self._m
             now_mono = time.monotonic()
             t0, updates0, bad0 = self._agg_prev
-            dt = max(now_mono - t0, 1e-9)
+            dt = now_mono - t0
             bad = st.dropped + st.non_finite + st.bad_results + st.errors
             self._agg_prev = (now_mono, st.updates, bad)
-            rate = (st.updates - updates0) / dt
+            rate = (st.updates - updates0) / dt if dt > 0 else 0.0
             if bad > bad0:
                 level, msg = diag.WARN, f"{bad - bad0} bad input message(s) since the last report"
             elif st.updates == 0:
@@ -766,25 +686,55 @@ def _message(exc: BaseException) -> str:
     return text.strip() or type(exc).__name__
 
 
-def main(args=None) -> int:
-    """Entry point of ``muscle_node`` (Jazzy style: init, spin, clean up)."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
+def _spin(node: Node) -> None:
+    """Spin ``node`` until a stop is requested (SIGINT, SIGTERM) or the context
+    is shut down by somebody else."""
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
     try:
-        node = MuscleNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        while not _STOP.requested and node.context.ok():
+            executor.spin_once(timeout_sec=SPIN_PERIOD_SEC)
+    except ExternalShutdownException:
         pass
-    except (SceneError, OSError, KeyError, ValueError,
-            ParameterException) as exc:
-        # a scene that cannot be loaded or a bad parameter: say why, exit 1
-        rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {_message(exc)}")
-        code = 1
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        executor.remove_node(node)
+        executor.shutdown(timeout_sec=SPIN_PERIOD_SEC)
+
+
+def main(args=None) -> int:
+    """Entry point of ``muscle_node``: init, spin until Ctrl-C, clean up; 0 on a
+    requested stop, 1 when the scene or a parameter is unusable (the reason is
+    logged).
+
+    SIGINT and SIGTERM are handled here, not by rclpy: rclpy's handler shuts the
+    context down from under a running wait or callback, which then fails with a
+    traceback. Ours only requests the stop; the loop ends, the node is destroyed
+    and the context shut down, once.
+    """
+    _STOP.install()
+    code = 0
+    node = None
+    try:
+        if _STOP.requested:              # Ctrl-C while the modules were still loading
+            return 0
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            if not _STOP.requested:
+                node = MuscleNode()
+            if node is not None and not _STOP.requested:
+                _spin(node)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except (SceneError, OSError, KeyError, ValueError, ParameterException) as exc:
+            # a scene that cannot be loaded or a bad parameter: say why, exit 1
+            rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {_message(exc)}")
+            code = 1
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+    finally:
+        _STOP.restore()
     return code
 
 
