@@ -309,11 +309,11 @@ def run_demo(duration: float = 10.0, out_dir: str = "out", scene_path: str | Non
         nodes.append(muscle)
         scene = muscle.scene
         names = scene.joint_names
-        limits = {j.name: (j.lower, j.upper) for j in scene.spec.skeleton.joints}
+        limits = {j.name: (j.lower, j.upper) for j in scene.model.spec.skeleton.joints}
         motion = demo_motion(names, {k: (None if not math.isfinite(lo) else lo,
                                          None if not math.isfinite(hi) else hi)
                                      for k, (lo, hi) in limits.items()},
-                             prismatic=[j.name for j in scene.spec.skeleton.joints
+                             prismatic=[j.name for j in scene.model.spec.skeleton.joints
                                         if j.type == "prismatic"])
 
         mover = rclpy.create_node("demo_motion", context=ctx)
