@@ -169,3 +169,36 @@ def test_the_one_finiteness_check_sees_every_published_number(field, bad):
     assert diag.result_is_finite([ok])
     setattr(ok, field, bad)
     assert not diag.result_is_finite([ok])
+
+
+def test_the_message_size_table_in_the_doc_is_what_the_encoder_produces():
+    """doc/node.md's sizes, recomputed: bundled arm scene, default parameters."""
+    import os
+    import re
+
+    from muscle_ros.model import bundled_scene_path
+    from muscle_ros.ros.node import DEFAULT_COLOR, load_scene
+    try:
+        bundled_scene_path()
+    except FileNotFoundError:
+        pytest.skip("the bundled arm scene is not there")
+    doc = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                       "doc", "node.md")
+    with open(doc, encoding="utf-8") as fh:
+        text = fh.read()
+    table = text.split("<!-- sizes: computed from the encoder")[1]
+    rows = re.findall(r"^\| ([0-9.]+) \| ([0-9,]+) \| ([0-9,]+) \| ([0-9,]+) \(.*?\) \| "
+                      r"([0-9,]+) \(.*?\) \|$", table, re.M)
+    assert [r[0] for r in rows] == ["0.25", "0.5", "1.0"]
+    for lod, *numbers in rows:
+        scene, _ = load_scene(lod=float(lod))
+        spec = scene.model.spec
+        row = []
+        for strain in (False, True):
+            scene.set_options(strain_colors=strain)
+            res = scene.update({"elbow_flexion": 1.0})
+            mk = MuscleMarkers(spec.muscles, scene.muscle_names, spec.frame_id, DEFAULT_COLOR,
+                               strain)
+            row.append(sum(len(b) for b in mk.encode(res, 1, 2)))
+        counts = [sum(len(r.vertices) for r in res), sum(len(r.triangles) for r in res)]
+        assert [int(n.replace(",", "")) for n in numbers] == counts + row, lod
