@@ -37,6 +37,8 @@ __all__ = ["MuscleMarkers", "apply_lod", "fallback_tube", "line_frames",
 MIN_RINGS, MIN_SIDES = 2, 3
 #: Shorter than this (m), a segment has no direction of its own.
 _DEGENERATE = 1e-12
+#: A projection shorter than this (of a unit axis) means the axis is along the line.
+_PARALLEL = 1e-6
 
 
 def apply_lod(spec, lod: float):
@@ -71,7 +73,7 @@ def line_frames(nodes) -> np.ndarray:
     z[ln < _DEGENERATE] = d[0] if len(d) else (0.0, 0.0, 1.0)   # a line folding back
     ref = np.eye(3)[int(np.argmin(np.abs(z.sum(axis=0))))]
     xa, ln = _unit(ref - z * (z @ ref)[:, None])
-    bad = ln < 1e-6                          # Z along the reference axis at that node
+    bad = ln < _PARALLEL                     # Z along the reference axis at that node
     if bad.any():
         alt = np.eye(3)[(int(np.argmax(ref)) + 1) % 3]
         xa[bad] = _unit(alt - z[bad] * (z[bad] @ alt)[:, None])[0]
