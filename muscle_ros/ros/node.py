@@ -55,7 +55,9 @@ class _StopRequest:
         self.requested = True
 
     def install(self) -> None:
-        if self._previous is None:
+        """Handle SIGINT and SIGTERM (once; only the main thread may, elsewhere a no-op)."""
+        import threading
+        if self._previous is None and threading.current_thread() is threading.main_thread():
             self._previous = {s: signal.signal(s, self) for s in self.SIGNALS}
 
     def restore(self) -> None:
