@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import TEST_SCENE
-from muscle_ros.model import Scene
+from muscle_ros import Scene
 from muscle_ros.model.mesh import strain_colors
 from muscle_ros.ros import diagnostics as diag
 from muscle_ros.ros.marker_codec import decode_triangle_list_points
@@ -176,7 +176,7 @@ def test_the_message_size_table_in_the_doc_is_what_the_encoder_produces():
     import os
     import re
 
-    from muscle_ros.model import bundled_scene_path
+    from muscle_ros.io.bundled import bundled_scene_path
     from muscle_ros.ros.node import DEFAULT_COLOR, load_scene
     try:
         bundled_scene_path()
