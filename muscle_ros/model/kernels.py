@@ -391,100 +391,105 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
 
 
 @njit
-def _chol3(a, l):
-    """Cholesky of a symmetric 3x3 ``a`` into lower ``l``; False if not positive definite."""
-    d0 = a[0, 0]
-    if not d0 > 0.0:
-        return False
-    l00 = math.sqrt(d0)
-    l10 = a[1, 0] / l00
-    l20 = a[2, 0] / l00
-    d1 = a[1, 1] - l10 * l10
-    if not d1 > 0.0:
-        return False
-    l11 = math.sqrt(d1)
-    l21 = (a[2, 1] - l20 * l10) / l11
-    d2 = a[2, 2] - l20 * l20 - l21 * l21
-    if not d2 > 0.0:
-        return False
-    l22 = math.sqrt(d2)
-    l[0, 0], l[0, 1], l[0, 2] = l00, 0.0, 0.0
-    l[1, 0], l[1, 1], l[1, 2] = l10, l11, 0.0
-    l[2, 0], l[2, 1], l[2, 2] = l20, l21, l22
-    return True
-
-
-@njit
 def block_tridiagonal_solve(diag, off, rhs, free, reg, out):
     """Solve the SPD block-tridiagonal system for free nodes (fixed nodes: out = 0).
 
     diag (N,3,3), off (N-1,3,3) the upper blocks A[i, i+1], rhs (N,3). ``reg`` is
     added to the diagonal of free nodes. Returns False if not positive definite."""
     n = diag.shape[0]
-    return _block_solve(diag, off, rhs, free, reg, out, np.empty((n, 3, 3)),
-                        np.zeros((n, 3, 3)), np.empty((n, 3)))
+    return _block_solve(diag, off, diag, off, 0.0, rhs, free, reg, out, np.empty((n, 6)),
+                        np.empty((n, 3, 3)), np.empty((n, 3)))
 
 
 @njit
-def _block_solve(diag, off, rhs, free, reg, out, Ld, Lo, yv):
-    """:func:`block_tridiagonal_solve` with its work arrays passed in (no allocation)."""
+def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, out, Ld, Lo, yv):
+    """Block Cholesky of ``(diag + wneg ndiag, off + wneg noff)`` (+ ``reg`` on free
+    nodes' diagonal) and the solve, with its work arrays passed in (no allocation):
+    Ld (N,6) the lower triangles (l00 l10 l11 l20 l21 l22), Lo (N,3,3) the
+    sub-diagonal blocks L[i,i-1], yv (N,3). Rows of fixed nodes are the identity."""
     n = diag.shape[0]
-    S = np.empty((3, 3))
+    for i in range(n):
+        if not free[i]:
+            Ld[i, 0], Ld[i, 1], Ld[i, 2], Ld[i, 3], Ld[i, 4], Ld[i, 5] = \
+                1.0, 0.0, 1.0, 0.0, 0.0, 1.0
+            Lo[i, :, :] = 0.0
+            continue
+        s00 = diag[i, 0, 0] + wneg * ndiag[i, 0, 0] + reg
+        s10 = diag[i, 1, 0] + wneg * ndiag[i, 1, 0]
+        s11 = diag[i, 1, 1] + wneg * ndiag[i, 1, 1] + reg
+        s20 = diag[i, 2, 0] + wneg * ndiag[i, 2, 0]
+        s21 = diag[i, 2, 1] + wneg * ndiag[i, 2, 1]
+        s22 = diag[i, 2, 2] + wneg * ndiag[i, 2, 2] + reg
+        if i > 0 and free[i - 1]:
+            # L[i,i-1] = A[i,i-1] L[i-1,i-1]^-T, with A[i,i-1] = off[i-1]^T
+            p00, p10, p11, p20, p21, p22 = Ld[i - 1, 0], Ld[i - 1, 1], Ld[i - 1, 2], \
+                Ld[i - 1, 3], Ld[i - 1, 4], Ld[i - 1, 5]
+            for r in range(3):
+                b0 = off[i - 1, 0, r] + wneg * noff[i - 1, 0, r]
+                b1 = off[i - 1, 1, r] + wneg * noff[i - 1, 1, r]
+                b2 = off[i - 1, 2, r] + wneg * noff[i - 1, 2, r]
+                x0 = b0 / p00
+                x1 = (b1 - x0 * p10) / p11
+                x2 = (b2 - x0 * p20 - x1 * p21) / p22
+                Lo[i, r, 0], Lo[i, r, 1], Lo[i, r, 2] = x0, x1, x2
+            a0, a1, a2 = Lo[i, 0, 0], Lo[i, 0, 1], Lo[i, 0, 2]
+            c0, c1, c2 = Lo[i, 1, 0], Lo[i, 1, 1], Lo[i, 1, 2]
+            e0, e1, e2 = Lo[i, 2, 0], Lo[i, 2, 1], Lo[i, 2, 2]
+            s00 -= a0 * a0 + a1 * a1 + a2 * a2
+            s10 -= c0 * a0 + c1 * a1 + c2 * a2
+            s11 -= c0 * c0 + c1 * c1 + c2 * c2
+            s20 -= e0 * a0 + e1 * a1 + e2 * a2
+            s21 -= e0 * c0 + e1 * c1 + e2 * c2
+            s22 -= e0 * e0 + e1 * e1 + e2 * e2
+        else:
+            Lo[i, :, :] = 0.0
+        # 3x3 Cholesky; not positive definite -> False (NaN fails the tests too)
+        if not s00 > 0.0:
+            return False
+        l00 = math.sqrt(s00)
+        l10 = s10 / l00
+        l20 = s20 / l00
+        d1 = s11 - l10 * l10
+        if not d1 > 0.0:
+            return False
+        l11 = math.sqrt(d1)
+        l21 = (s21 - l20 * l10) / l11
+        d2 = s22 - l20 * l20 - l21 * l21
+        if not d2 > 0.0:
+            return False
+        Ld[i, 0], Ld[i, 1], Ld[i, 2], Ld[i, 3], Ld[i, 4], Ld[i, 5] = \
+            l00, l10, l11, l20, l21, math.sqrt(d2)
+    # forward: L y = b
+    y0 = y1 = y2 = 0.0
     for i in range(n):
         if free[i]:
-            for r in range(3):
-                for c in range(3):
-                    S[r, c] = diag[i, r, c]
-                S[r, r] += reg
-            if i > 0 and free[i - 1]:
-                # L[i,i-1] = A[i,i-1] L[i-1,i-1]^{-T}, A[i,i-1] = off[i-1]^T
-                for r in range(3):
-                    for c in range(3):
-                        acc = off[i - 1, c, r]
-                        for k in range(c):
-                            acc -= Lo[i, r, k] * Ld[i - 1, c, k]
-                        Lo[i, r, c] = acc / Ld[i - 1, c, c]
-                for r in range(3):
-                    for c in range(3):
-                        acc = 0.0
-                        for k in range(3):
-                            acc += Lo[i, r, k] * Lo[i, c, k]
-                        S[r, c] -= acc
-            else:
-                Lo[i, :, :] = 0.0
-            if not _chol3(S, Ld[i]):
-                return False
-        else:
-            Ld[i, :, :] = 0.0
-            for r in range(3):
-                Ld[i, r, r] = 1.0
-            Lo[i, :, :] = 0.0
-    # forward: L y = b
-    for i in range(n):
-        for r in range(3):
-            acc = rhs[i, r] if free[i] else 0.0
+            b0, b1, b2 = rhs[i, 0], rhs[i, 1], rhs[i, 2]
             if i > 0:
-                for k in range(3):
-                    acc -= Lo[i, r, k] * yv[i - 1, k]
-            for k in range(r):
-                acc -= Ld[i, r, k] * yv[i, k]
-            yv[i, r] = acc / Ld[i, r, r]
+                b0 -= Lo[i, 0, 0] * y0 + Lo[i, 0, 1] * y1 + Lo[i, 0, 2] * y2
+                b1 -= Lo[i, 1, 0] * y0 + Lo[i, 1, 1] * y1 + Lo[i, 1, 2] * y2
+                b2 -= Lo[i, 2, 0] * y0 + Lo[i, 2, 1] * y1 + Lo[i, 2, 2] * y2
+            y0 = b0 / Ld[i, 0]
+            y1 = (b1 - Ld[i, 1] * y0) / Ld[i, 2]
+            y2 = (b2 - Ld[i, 3] * y0 - Ld[i, 4] * y1) / Ld[i, 5]
+        else:
+            y0 = y1 = y2 = 0.0
+        yv[i, 0], yv[i, 1], yv[i, 2] = y0, y1, y2
     # backward: L^T x = y
+    x0 = x1 = x2 = 0.0
     for i in range(n - 1, -1, -1):
-        for r in range(2, -1, -1):
-            acc = yv[i, r]
-            if i < n - 1:
-                for k in range(3):
-                    acc -= Lo[i + 1, k, r] * out[i + 1, k]
-            for k in range(r + 1, 3):
-                acc -= Ld[i, k, r] * out[i, k]
-            out[i, r] = acc / Ld[i, r, r]
+        c0, c1, c2 = yv[i, 0], yv[i, 1], yv[i, 2]
+        if i < n - 1:
+            c0 -= Lo[i + 1, 0, 0] * x0 + Lo[i + 1, 1, 0] * x1 + Lo[i + 1, 2, 0] * x2
+            c1 -= Lo[i + 1, 0, 1] * x0 + Lo[i + 1, 1, 1] * x1 + Lo[i + 1, 2, 1] * x2
+            c2 -= Lo[i + 1, 0, 2] * x0 + Lo[i + 1, 1, 2] * x1 + Lo[i + 1, 2, 2] * x2
+        x2 = c2 / Ld[i, 5]
+        x1 = (c1 - Ld[i, 4] * x2) / Ld[i, 2]
+        x0 = (c0 - Ld[i, 1] * x1 - Ld[i, 3] * x2) / Ld[i, 0]
         if not free[i]:
-            out[i, :] = 0.0
-    for i in range(n):
-        for r in range(3):
-            if not math.isfinite(out[i, r]):
-                return False
+            x0 = x1 = x2 = 0.0
+        if not (math.isfinite(x0) and math.isfinite(x1) and math.isfinite(x2)):
+            return False
+        out[i, 0], out[i, 1], out[i, 2] = x0, x1, x2
     return True
 
 
@@ -540,8 +545,7 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
     reg = reg0
     it = 0
     rhs = np.empty((n, 3))
-    dfull, ofull = np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))
-    wl, wo, wy = np.empty((n, 3, 3)), np.zeros((n, 3, 3)), np.empty((n, 3))
+    wl, wo, wy = np.empty((n, 6)), np.zeros((n, 3, 3)), np.empty((n, 3))
     while it < max_iter and worst > tol:
         it += 1
         for a in range(n):
@@ -557,18 +561,13 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
             for a in range(n):
                 for i in range(3):
                     nu = max(nu, -nd1[a, i, i])
-            for a in range(n):
-                for i in range(3):
-                    for j in range(3):
-                        dfull[a, i, j] = d1[a, i, j] + nd1[a, i, j]
-                        if a < n - 1:
-                            ofull[a, i, j] = o1[a, i, j] + no1[a, i, j]
             for share in SHIFTS:
-                ok = _block_solve(dfull, ofull, rhs, free, reg + share * nu, dx, wl, wo, wy)
+                ok = _block_solve(d1, o1, nd1, no1, 1.0, rhs, free, reg + share * nu, dx,
+                                  wl, wo, wy)
                 if ok:
                     break
         if not ok:
-            ok = _block_solve(d1, o1, rhs, free, reg, dx, wl, wo, wy)
+            ok = _block_solve(d1, o1, nd1, no1, 0.0, rhs, free, reg, dx, wl, wo, wy)
         if not ok:
             reg *= REG_GROWTH
             if reg > REG_MAX:
