@@ -875,26 +875,33 @@ def line_update(
 
 
 @njit
-def deform_vertices(x, frames, bind_node, bind_weight, bind_local, k, axial, radial, out):
+def deform_vertices(x, frames, bind_node, bind_weight, bind_local, k, axial, radial, out,
+                    parts):
     """Mesh vertices (V,3) from node positions x (N,3) and frames (N,3,3) (columns X, Y,
     Z): ``v = (1 - w)(x_a + F_a S p_a) + w (x_b + F_b S p_b)``, ``S = diag(k, k, 1)``.
 
     bind_node (V,2), bind_weight (V,), bind_local (V,2,3) from the binding; k (V,)
-    radial factor. Also writes the axial part (k = 0) and the radial part (the
-    coefficient of k) to ``axial``/``radial`` (V,3), which the exact-volume rule needs.
-    """
+    radial factor. With ``parts`` also writes the axial part (k = 0) and the radial
+    part (the coefficient of k) to ``axial``/``radial`` (V,3), which the exact-volume
+    rule needs. Returns False if a vertex is not finite."""
+    ok = True
     for v in range(bind_node.shape[0]):
-        w = bind_weight[v]
+        a = bind_node[v, 0]
+        b = bind_node[v, 1]
+        wb = bind_weight[v]
+        wa = 1.0 - wb
+        ax_, ay_, az_ = bind_local[v, 0, 0], bind_local[v, 0, 1], bind_local[v, 0, 2]
+        bx_, by_, bz_ = bind_local[v, 1, 0], bind_local[v, 1, 1], bind_local[v, 1, 2]
+        kv = k[v]
         for c in range(3):
-            ax = 0.0
-            rd = 0.0
-            for side in range(2):
-                a = bind_node[v, side]
-                ws = w if side == 1 else 1.0 - w
-                px, py, pz = bind_local[v, side, 0], bind_local[v, side, 1], bind_local[v, side, 2]
-                ax += ws * (x[a, c] + frames[a, c, 2] * pz)
-                rd += ws * (frames[a, c, 0] * px + frames[a, c, 1] * py)
-            axial[v, c] = ax
-            radial[v, c] = rd
-            out[v, c] = ax + k[v] * rd
-    return out
+            ax = wa * (x[a, c] + frames[a, c, 2] * az_) + wb * (x[b, c] + frames[b, c, 2] * bz_)
+            rd = wa * (frames[a, c, 0] * ax_ + frames[a, c, 1] * ay_) \
+                + wb * (frames[b, c, 0] * bx_ + frames[b, c, 1] * by_)
+            val = ax + kv * rd
+            out[v, c] = val
+            if parts:
+                axial[v, c] = ax
+                radial[v, c] = rd
+            if not math.isfinite(val):
+                ok = False
+    return ok

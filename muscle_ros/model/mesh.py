@@ -542,14 +542,16 @@ def radial_factor(vertex_e, tendon, rule="volume") -> np.ndarray:
     return k
 
 
-def _parts(mm, x, frames, k):
-    """(vertices, axial parts, radial parts), each (V, 3): v = axial + k radial."""
+def _deform(mm, x, frames, k, parts=False):
+    """(vertices, axial parts, radial parts), each (V, 3): v = axial + k radial (the
+    parts only with ``parts``, else None)."""
     V = mm.n_vertices
-    out, axial, radial = np.empty((V, 3)), np.empty((V, 3)), np.empty((V, 3))
+    out = np.empty((V, 3))
+    axial, radial = (np.empty((V, 3)), np.empty((V, 3))) if parts else (out, out)
     kernels.deform_vertices(np.ascontiguousarray(x, dtype=np.float64),
                             np.ascontiguousarray(frames, dtype=np.float64), mm.bind_node,
-                            mm.bind_weight, mm.bind_local, k, axial, radial, out)
-    return out, axial, radial
+                            mm.bind_weight, mm.bind_local, k, axial, radial, out, parts)
+    return (out, axial, radial) if parts else (out, None, None)
 
 
 def _cross_t(a, b):
@@ -638,7 +640,7 @@ def deform_meshes(mesh_model: MeshModel, x, frames, elongation, rule: str = "vol
     if rule not in RULES:
         raise ValueError(f"unknown rule '{rule}' (expected one of {RULES})")
     k = radial_factor(param_elongation(mm, elongation), mm.param_tendon, rule)   # (U,)
-    verts, c, r = _parts(mm, x, frames, k[mm.vert_param])
+    verts, c, r = _deform(mm, x, frames, k[mm.vert_param], parts=rule == "exact")
     if rule == "exact":
         tend = np.flatnonzero(mm.param_tendon[mm.vert_param])
         c_fixed = c.copy()

@@ -68,6 +68,7 @@ class Model:
     vertex_range : ((V,), (V,))    each vertex's muscle's shortening and lengthening range
     options : Options              the scene file's defaults
     kernel_args : tuple            the model's arrays in :func:`.kernels.line_update` order
+    reg : float                    the Newton system's initial regularisation (N/m)
     """
 
     spec: object
@@ -88,6 +89,7 @@ class Model:
     vertex_range: tuple
     options: Options
     kernel_args: tuple
+    reg: float
 
     @property
     def joint_names(self) -> list:
@@ -96,10 +98,6 @@ class Model:
     @property
     def muscle_names(self) -> list:
         return list(self.lines.muscle_names)
-
-    @property
-    def regularisation(self) -> float:
-        return al.regularisation(self.lines)
 
 
 def select_muscles(spec, muscles):
@@ -202,4 +200,5 @@ def compile_model(spec, muscles=None) -> Model:
                  rest_segment_length=rest_seg, rest_length=lengths, rest_iterations=int(it),
                  rest_residual=float(res.max(initial=0.0)), rest=rest, layout=layout,
                  vertex_range=vertex_range, options=Options.from_solver(spec.solver),
-                 kernel_args=_kernel_args(skeleton, lines, rest_seg))
+                 kernel_args=_kernel_args(skeleton, lines, rest_seg),
+                 reg=al.regularisation(lines))

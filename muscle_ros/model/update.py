@@ -85,7 +85,7 @@ def update(model: Model, data: Data, positions=None, t=None, options: Options | 
     if quasi and last is not None and data.q_last is not None \
             and (data.last_options is opt or data.last_options == opt) \
             and last.residual <= opt.tolerance and (last.meshes or not meshes) \
-            and np.array_equal(q, data.q_last):
+            and q.tobytes() == data.q_last.tobytes():
         return replace(last, t=t, unknown_joints=unknown, rejected_joints=rejected,
                        recomputed=False)
     if quasi:
@@ -97,18 +97,22 @@ def update(model: Model, data: Data, positions=None, t=None, options: Options | 
     ok, iters, bones, x, v, pred, elong, lengths, res = run_line_kernel(
         model.kernel_args, lines.n_nodes, model.skeleton.n_bones, len(lines.adr), q, data.bones, data.x,
         v_prev, data.pred, data.dynamic, start, n_steps, h if h is not None else 0.0,
-        opt.tolerance, opt.max_iterations, model.regularisation)
+        opt.tolerance, opt.max_iterations, model.reg)
     if not ok:
         return _refused(model, data, t, unknown, rejected)
     arrays = SceneArrays(x, elong, lengths, res, bones)
-    frame_state = framemod.FrameState() if reset else replace(data.frames)
     with_meshes = meshes and model.meshes.n_vertices > 0
+    frame_state = data.frames
+    if with_meshes or reset:
+        frame_state = framemod.FrameState() if reset else replace(data.frames)
     if with_meshes:
         arrays = _meshes(model, arrays, frame_state, opt)
         if arrays is None:
             return _refused(model, data, t, unknown, rejected)
-    _readonly(q, x, v, pred, bones, *(getattr(arrays, f) for f in arrays.__dataclass_fields__))
-    worst = float(res.max(initial=0.0))
+    _readonly(q, x, v, pred, bones, elong, lengths, res)
+    if with_meshes:
+        _readonly(arrays.frames, arrays.vertices, arrays.volumes, arrays.colors)
+    worst = float(res.max()) if len(res) else 0.0
     result = UpdateResult(MuscleViews(model.layout, arrays, int(iters), opt.tolerance), t,
                           int(iters), worst, unknown, rejected, reset,
                           converged=worst <= opt.tolerance, bones=bones,
