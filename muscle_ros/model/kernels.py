@@ -355,17 +355,20 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
                 ndiag[s, i, j] += wa * wa * hn[i, j]
                 ndiag[s + 1, i, j] += wb * wb * hn[i, j]
                 noff[s, i, j] += wa * wb * hn[i, j]
-        # the closest point slides along the segment (see fields._shape_terms)
-        straight = code != CAPSULE or abs(q[2]) < 1e-12
+        # the closest point slides along the segment as the nodes move: with
+        # c = -alpha / |dq|^2 and W_a = S^T((1 - t) dq - q), W_b = S^T(t dq + q)
+        # (S: world -> scaled; for a capsule's straight part the axial component does
+        # not change the distance, on its round caps it does), the exact Hessian gains
+        # c W W^T on the node pair
         for i in range(3):
             sl[i] = inv[i]
-        if code == CAPSULE:
+        if code == CAPSULE and abs(q[2]) < 1e-12:
             sl[2] = 0.0
         dq2 = 0.0
         for i in range(3):
             dqs[i] = (pb[i] - pa[i]) * sl[i]
             dq2 += dqs[i] * dqs[i]
-        if straight and t > 0.0 and t < 1.0 and dq2 > 1e-300:
+        if t > 0.0 and t < 1.0 and dq2 > 1e-300:
             c = -alpha / dq2
             for i in range(3):
                 acc_a = 0.0
