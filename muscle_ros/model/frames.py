@@ -46,10 +46,12 @@ fully at END_TRACK = 140 degrees) toward the last posture's end X carried by
 its bone and turned minimally onto the new Z. Below END_FREE the result is the
 stateless one exactly, so the memory never drifts.
 
-Transport is vectorised: each step is a 3x3 rotation per node, computed for
-all nodes of the scene at once, and the running products along each muscle
-are a segmented prefix product (Hillis-Steele scan: ``ceil(log2(n_max))``
-batched 3x3 matrix products), so no Python loop runs over nodes.
+The per-posture arithmetic -- segment directions, Z axes, end X, transport,
+twist -- is two kernels (:func:`.kernels.frame_axes`,
+:func:`.kernels.frames_from_axes`): one pass over the nodes of the whole scene,
+compiled with numba or run as the same Python without it. This module compiles
+the frame model at rest and keeps the sequential :func:`transport` used by the
+accuracy studies and as the tests' independent reference.
 
 Degenerate cases (all give finite, orthonormal frames):
 
@@ -84,12 +86,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-SEG_EPS = 1e-9          # m: shorter segments are zero-length, their direction is reused
-FOLD_EPS = 1e-8         # |u_in + u_out| below this: a 180-degree fold
-ANTI_EPS = 1e-12        # (1 + cos) below this: antiparallel unit vectors
+from . import kernels
+from .kernels import (ANTI_EPS, END_FREE, END_TRACK, FOLD_EPS,  # noqa: F401  (one definition)
+                      FRAME_SEG_EPS as SEG_EPS)
+
 METHODS = ("reflection", "rotation")
-END_FREE = 100.0        # deg: end Z within this of its bone-carried rest Z: the paper's end X
-END_TRACK = 140.0       # deg: beyond this, the end X is tracked from the last posture
+_METHOD_CODE = {"reflection": kernels.REFLECTION, "rotation": kernels.ROTATION}
 
 
 # ----------------------------------------------------------------------------
@@ -117,83 +119,35 @@ def _unit(v, eps=0.0):
     return v / np.maximum(n, 1e-300)[..., None], n
 
 
-def _any_perpendicular(a):
-    """A unit vector perpendicular to unit ``a`` (..., 3), deterministic."""
-    e = np.zeros_like(a)
-    i = np.argmin(np.abs(a), axis=-1)
-    np.put_along_axis(e, i[..., None], 1.0, axis=-1)
-    return _unit(_cross(a, e))[0]
-
-
 def rotate_min(v, a, b):
-    """Apply the minimal rotation taking unit ``a`` to unit ``b`` to ``v``.
+    """Apply the minimal rotation taking unit ``a`` to unit ``b`` to ``v``
+    (:func:`.kernels.rotate_min_vec`).
 
-    v, a, b : (..., 3) float (broadcast). Returns (..., 3).
-
-    Rodrigues in the form ``c v + w x v + w (w . v) / (1 + c)`` with
-    ``w = a x b``, ``c = a . b`` and ``1 + c`` computed as ``|a + b|^2 / 2``
-    (accurate near antiparallel). Antiparallel (``1 + c < ANTI_EPS``): the
-    rotation by pi about the axis perpendicular to ``a`` closest to ``v``, which
-    leaves a ``v`` perpendicular to ``a`` unchanged.
+    v, a, b : (..., 3) float (broadcast). Returns (..., 3). Antiparallel
+    (``1 + cos < ANTI_EPS``): the rotation by pi about the axis perpendicular to
+    ``a`` closest to ``v``, which leaves a ``v`` perpendicular to ``a`` unchanged.
     """
-    v = np.asarray(v, dtype=np.float64)
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    ab = a + b
-    h = 0.5 * _dot(ab, ab)
-    w = _cross(a, b)
-    anti = h < ANTI_EPS
-    out = (h - 1.0)[..., None] * v + _cross(w, v) \
-        + (_dot(w, v) / np.where(anti, 1.0, h))[..., None] * w
-    if anti.any():
-        v_, a_ = np.broadcast_arrays(v, a)
-        k = v_ - _dot(v_, a_)[..., None] * a_
-        k, kn = _unit(k, 1e-12)
-        k = np.where((kn > 1e-12)[..., None], k, _any_perpendicular(a_))
-        flip = 2.0 * _dot(k, v_)[..., None] * k - v_
-        out = np.where(anti[..., None], flip, out)
+    v, a, b = np.broadcast_arrays(*(np.asarray(t, dtype=np.float64) for t in (v, a, b)))
+    out = np.empty(v.shape)
+    fv, fa, fb, fo = (t.reshape(-1, 3) for t in (v, a, b, out))
+    for i in range(len(fo)):
+        fo[i] = kernels.rotate_min_vec(*fv[i], *fa[i], *fb[i])
     return out
 
 
 def min_rotation(a, b):
-    """Matrix of the minimal rotation taking unit ``a`` to unit ``b``: (..., 3, 3).
-
-    Antiparallel: the rotation by pi about a deterministic perpendicular axis.
-    """
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    a, b = np.broadcast_arrays(a, b)
-    ab = a + b
-    h = 0.5 * _dot(ab, ab)
-    w = _cross(a, b)
-    k = np.zeros(a.shape[:-1] + (3, 3))
-    k[..., 0, 1], k[..., 0, 2] = -w[..., 2], w[..., 1]
-    k[..., 1, 0], k[..., 1, 2] = w[..., 2], -w[..., 0]
-    k[..., 2, 0], k[..., 2, 1] = -w[..., 1], w[..., 0]
-    anti = h < ANTI_EPS
-    out = np.eye(3) + k + (k @ k) / np.where(anti, 1.0, h)[..., None, None]
-    if np.any(anti):
-        p = _any_perpendicular(a)
-        flip = 2.0 * p[..., :, None] * p[..., None, :] - np.eye(3)
-        out = np.where(anti[..., None, None], flip, out)
+    """Matrix of the minimal rotation taking unit ``a`` to unit ``b``: (..., 3, 3)
+    (:func:`.kernels.min_rotate_vec` applied to the basis). Antiparallel: the
+    rotation by pi about a deterministic perpendicular axis."""
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+    out = np.empty(a.shape[:-1] + (3, 3))
+    fa, fb, fo = a.reshape(-1, 3), b.reshape(-1, 3), out.reshape(-1, 3, 3)
+    for i in range(len(fo)):
+        for c in range(3):
+            e = np.zeros(3)
+            e[c] = 1.0
+            fo[i, :, c] = kernels.min_rotate_vec(*e, *fa[i], *fb[i])
     return out
-
-
-def _reflection_step(n1, z0, z1):
-    """Double-reflection rotation (Wang et al. 2008) of one step: (..., 3, 3).
-
-    n1 : unit segment direction (the first reflection's normal: maps node i to
-    node i+1); z0, z1 : unit Z at both ends. The result maps z0 to z1 exactly.
-    """
-    eye = np.eye(3)
-    h1 = eye - 2.0 * n1[..., :, None] * n1[..., None, :]
-    t_l = z0 - 2.0 * _dot(n1, z0)[..., None] * n1
-    v2 = z1 - t_l
-    c2 = _dot(v2, v2)
-    g = np.where(c2 > 1e-30, 2.0 / np.where(c2 > 1e-30, c2, 1.0), 0.0)
-    # H2 H1 = H1 - g v2 (v2^T H1)
-    v2h1 = np.einsum("...i,...ij->...j", v2, h1)
-    return h1 - g[..., None, None] * v2[..., :, None] * v2h1[..., None, :]
 
 
 def frame_angle(f0, f1):
@@ -264,12 +218,10 @@ class FrameModel:
     node_muscle : (N,) int
     local : (N,) int               node index within its muscle
     first, last : (M,) int         global index of each muscle's first / last node
-    node_first, node_last : (N,) int  first / last node of each node's muscle
     seg_real : (N-1,) bool         False across muscle boundaries
     seg_first, seg_last : (N-1,) int  first / last real segment of the segment's muscle
     in_seg, out_seg : (N,) int     incoming / outgoing segment of each node, N-1 (a zero
                                    row of the padded direction array) where there is none
-    step_node : (N-M,) int         nodes with a predecessor in their muscle
     node_bone : (N,) int           dominant bone (largest weight) of each node
     node_ref_local : (N, 3, 2)     rest X and Y of each node in its dominant bone's
                                    coordinates (180-degree-fold fallback)
@@ -279,7 +231,6 @@ class FrameModel:
     end_bone : (2M,) int           their dominant bones
     end_local : (2M, 3, 3)         end frames (columns X, Y, Z) in bone coordinates
     end_axis : (2M,) int           the bone axis chosen at rest: +-1, +-2, +-3 for +-X, +-Y, +-Z
-    scan : list of (dst, src)      segmented prefix-product steps (shift 1, 2, 4, ...)
     rest_frames : (N, 3, 3)        frames of the rest line at the rest posture
     rest_twist : (M,) float        twist (rad) of each muscle at rest
     method : str                   ``reflection`` or ``rotation``
@@ -291,14 +242,11 @@ class FrameModel:
     local: np.ndarray
     first: np.ndarray
     last: np.ndarray
-    node_first: np.ndarray
-    node_last: np.ndarray
     seg_real: np.ndarray
     seg_first: np.ndarray
     seg_last: np.ndarray
     in_seg: np.ndarray
     out_seg: np.ndarray
-    step_node: np.ndarray
     node_bone: np.ndarray
     node_ref_local: np.ndarray
     seg_ref_local: np.ndarray
@@ -306,7 +254,6 @@ class FrameModel:
     end_bone: np.ndarray
     end_local: np.ndarray
     end_axis: np.ndarray
-    scan: list
     rest_frames: np.ndarray
     rest_twist: np.ndarray
     method: str = "reflection"
@@ -338,7 +285,7 @@ def compile_frames(line_model, rest_nodes, bone_rest, method: str = "reflection"
     """
     if method not in METHODS:
         raise ValueError(f"unknown method '{method}' (expected one of {METHODS})")
-    x = np.asarray(rest_nodes, dtype=np.float64)
+    x = np.ascontiguousarray(rest_nodes, dtype=np.float64)
     bone_rest = np.asarray(bone_rest, dtype=np.float64)
     adr = np.asarray(line_model.adr, dtype=np.intp)
     num = np.asarray(line_model.num, dtype=np.intp)
@@ -357,30 +304,23 @@ def compile_frames(line_model, rest_nodes, bone_rest, method: str = "reflection"
     out_seg = np.where(idx < last[node_muscle], idx, n - 1)
     node_bone = _dominant_bone(n, line_model.pair_node, line_model.pair_bone,
                                line_model.pair_weight)
-    R = bone_rest[:, :3, :3]
-    scan = []                               # for shift s: every node at least s into its muscle
-    shift = 1
-    while shift < num.max():
-        dst = np.flatnonzero(local >= shift)
-        scan.append((dst, dst - shift))
-        shift *= 2
+    R = np.ascontiguousarray(bone_rest[:, :3, :3])
     end_node = np.concatenate([first, last])
     end_bone = node_bone[end_node]
     u_rest, _ = _unit(np.diff(x, axis=0), SEG_EPS)
     fm = FrameModel(adr=adr, num=num, node_muscle=node_muscle, local=local, first=first,
-                    last=last, node_first=first[node_muscle], node_last=last[node_muscle],
+                    last=last,
                     seg_real=seg_real, seg_first=first[seg_muscle], seg_last=last[seg_muscle] - 1,
-                    in_seg=in_seg, out_seg=out_seg, step_node=np.flatnonzero(local > 0),
+                    in_seg=in_seg, out_seg=out_seg,
                     node_bone=node_bone,
                     node_ref_local=np.broadcast_to(np.eye(3)[:, :2], (n, 3, 2)).copy(),
                     seg_ref_local=np.einsum("sji,sj->si", R[node_bone[:-1]], u_rest),
                     end_node=end_node, end_bone=end_bone,
                     end_local=np.zeros((2 * m_count, 3, 3)), end_axis=np.zeros(2 * m_count, int),
-                    scan=scan, rest_frames=np.zeros((n, 3, 3)), rest_twist=np.zeros(m_count),
+                    rest_frames=np.zeros((n, 3, 3)), rest_twist=np.zeros(m_count),
                     method=method)
     # at rest the fold fallback (node_ref_local above) is the dominant bone's X and Y
-    u, seg_len = _segment_directions(fm, x, R)
-    z = _node_z(fm, u, R)
+    u, seg_len, z = _axes(fm, x, R)
 
     # end frames: the bone frame rotated minimally onto the node's Z
     Rb = R[end_bone]                                   # (2M, 3, 3), columns = bone axes
@@ -399,120 +339,38 @@ def compile_frames(line_model, rest_nodes, bone_rest, method: str = "reflection"
     # rest frames (a frozen model: each stage is a new one)
     fm = replace(fm, end_local=np.einsum("eji,ejk->eik", Rb, frames_end),
                  end_axis=(sign * (k + 1)).astype(int))
-    rest, twist = _frames(fm, x, R, None, u, seg_len, z)
+    rest, twist = _frames(fm, x, R, None, (u, seg_len, z))
     # fold fallback at run time: the node's rest X and Y, carried by its bone
     return replace(fm, rest_frames=rest, rest_twist=twist,
                    node_ref_local=np.einsum("nji,njk->nik", R[node_bone], rest[:, :, :2]))
 
 
 # ----------------------------------------------------------------------------
-# Per posture
+# Per posture (the arithmetic is in the kernels: frame_axes, frames_from_axes)
 # ----------------------------------------------------------------------------
-def _segment_directions(fm, x, R):
-    """Unit directions of the segments, padded with a zero row: (N, 3); and the real
-    segments' lengths (N-1,) (0 across muscle boundaries). Zero-length segments take
-    a neighbour's direction (see the module docstring)."""
+def _axes(fm, x, R):
+    """(u (N, 3), seg_len (N-1,), z (N, 3)): segment directions, real segment lengths
+    and node Z axes (:func:`.kernels.frame_axes`)."""
     n = len(x)
-    u = np.zeros((n, 3))
-    d = x[1:] - x[:-1]
-    L = np.sqrt(_dot(d, d))
-    valid = L > SEG_EPS
-    np.divide(d, L[:, None], out=u[:-1], where=valid[:, None])
-    L *= fm.seg_real
-    bad = fm.seg_real & ~valid
-    if bad.any():
-        idx = np.arange(n - 1)
-        valid &= fm.seg_real
-        prev = np.maximum.accumulate(np.where(valid, idx, -1))
-        nxt = np.minimum.accumulate(np.where(valid, idx, n - 1)[::-1])[::-1]
-        use_prev = bad & (prev >= fm.seg_first)
-        use_next = bad & ~use_prev & (nxt <= fm.seg_last)
-        u[:-1][use_prev] = u[prev[use_prev]]
-        u[:-1][use_next] = u[nxt[use_next]]
-        rest = bad & ~use_prev & ~use_next
-        if rest.any():
-            b = fm.node_bone[:-1][rest]
-            u[:-1][rest] = np.einsum("sij,sj->si", R[b], fm.seg_ref_local[rest])
-    return u, L
+    u, seg_len, z = np.empty((n, 3)), np.empty(max(n - 1, 0)), np.empty((n, 3))
+    kernels.frame_axes(x, R, fm.seg_real, fm.seg_first, fm.seg_last, fm.node_bone,
+                       fm.seg_ref_local, fm.in_seg, fm.out_seg, fm.node_ref_local, u, seg_len, z)
+    return u, seg_len, z
 
 
-def _node_z(fm, u, R):
-    """Z axes (N, 3): bisecting-plane normals, end tangents, fold fallback."""
-    z, norm = _unit(u[fm.in_seg] + u[fm.out_seg], FOLD_EPS)
-    fold = norm <= FOLD_EPS
-    if fold.any():
-        i = np.flatnonzero(fold)
-        uin = u[i - 1]                       # a fold is an inner node: it has an incoming one
-        ref = np.einsum("nij,njk->nik", R[fm.node_bone[i]], fm.node_ref_local[i])
-        rx = ref[:, :, 0] - _dot(ref[:, :, 0], uin)[:, None] * uin
-        ry = ref[:, :, 1] - _dot(ref[:, :, 1], uin)[:, None] * uin
-        rx, nx = _unit(rx)
-        ry, _ = _unit(ry)
-        z[i] = np.where((nx > 1e-3)[:, None], rx, ry)
-    return z
-
-
-def _end_x(fm, z, R, state=None):
-    """X of the end nodes (2M, 3): the stored frame carried by the bone, turned onto Z.
-
-    With a ``state`` that holds the last end frames, an end whose Z has turned more
-    than END_FREE from its carried rest Z is blended toward the last posture's X
-    carried by the bone and turned onto Z (entirely beyond END_TRACK), where the
-    minimal rotation from the rest Z becomes ill-conditioned (singular at 180 deg).
-    """
-    Rb = R[fm.end_bone]
-    fc = Rb @ fm.end_local
-    ze = z[fm.end_node]
-    zc = fc[:, :, 2]
-    xs = rotate_min(fc[:, :, 0], zc, ze)
-    if state is None or state.end_local is None:
-        return xs
-    lo, hi = math.cos(math.radians(END_TRACK)), math.cos(math.radians(END_FREE))
-    t = np.clip((_dot(zc, ze) - lo) / (hi - lo), 0.0, 1.0)
-    beta = t * t * (3.0 - 2.0 * t)                 # 1: stateless, 0: tracked
-    if np.all(beta == 1.0):
-        return xs
-    prev = Rb @ state.end_local                    # last X and Z carried by the bone
-    xi = rotate_min(prev[:, :, 0], prev[:, :, 1], ze)
-    delta = np.arctan2(_dot(_cross(xi, xs), ze), _dot(xi, xs))
-    ang = beta * delta
-    return np.cos(ang)[:, None] * xi + np.sin(ang)[:, None] * _cross(ze, xi)
-
-
-def _frames(fm, x, R, twist_ref, u=None, seg_len=None, z=None, state=None):
-    if u is None:
-        u, seg_len = _segment_directions(fm, x, R)
-        z = _node_z(fm, u, R)
-    n, m_count = fm.n_nodes, len(fm.adr)
-    xe = _end_x(fm, z, R, state)
-    # one step per node (from the previous node of its muscle); identity at starts
-    steps = np.zeros((n, 3, 3))
-    steps[fm.first] = np.eye(3)
-    j = fm.step_node
-    if fm.method == "reflection":
-        steps[j] = _reflection_step(u[j - 1], z[j - 1], z[j])
-    else:
-        steps[j] = min_rotation(z[j - 1], z[j])
-    for dst, src in fm.scan:                      # segmented prefix product
-        steps[dst] = steps[dst] @ steps[src]
-    xf = np.einsum("nij,nj->ni", steps, xe[fm.node_muscle])
-    # twist: from the transported X to the last end's X, about the last node's Z
-    xl, zl, xt = xf[fm.last], z[fm.last], xe[m_count:]
-    twist = np.arctan2(_dot(_cross(xl, xt), zl), _dot(xl, xt))
+def _frames(fm, x, R, twist_ref, axes=None, state=None):
+    """Frames (N, 3, 3) and twists (M,) (:func:`.kernels.frames_from_axes`)."""
+    u, seg_len, z = _axes(fm, x, R) if axes is None else axes
+    m_count = len(fm.adr)
     ref = fm.rest_twist if twist_ref is None else np.asarray(twist_ref, dtype=np.float64)
-    twist = ref + wrap_angle(twist - ref)
-    # arc-length ratio from the first node
-    cum = np.zeros(n)
-    np.cumsum(seg_len, out=cum[1:])
-    s = cum - cum[fm.node_first]
-    total = s[fm.node_last]
-    ok = total > SEG_EPS
-    ratio = np.where(ok, s / np.where(ok, total, 1.0), fm.local / (fm.num[fm.node_muscle] - 1))
-    ang = ratio * twist[fm.node_muscle]
-    xo = np.cos(ang)[:, None] * xf + np.sin(ang)[:, None] * _cross(z, xf)
-    xo -= _dot(xo, z)[:, None] * z
-    xo, _ = _unit(xo)
-    return np.stack([xo, _cross(z, xo), z], axis=-1), twist
+    use_state = state is not None and state.end_local is not None
+    last_ends = state.end_local if use_state else np.zeros((2 * m_count, 3, 2))
+    frames, twist = np.empty((len(x), 3, 3)), np.empty(m_count)
+    kernels.frames_from_axes(R, u, seg_len, z, fm.adr, fm.num, fm.end_node, fm.end_bone,
+                             fm.end_local, _METHOD_CODE[fm.method], ref, use_state,
+                             np.ascontiguousarray(last_ends), np.empty((2 * m_count, 3)),
+                             frames, twist)
+    return frames, twist
 
 
 @dataclass
@@ -547,8 +405,8 @@ def node_frames(frame_model: FrameModel, x, bone_T, twist_ref=None, return_twist
     ``return_twist``.
     """
     fm = frame_model
-    x = np.asarray(x, dtype=np.float64)
-    R = np.asarray(bone_T, dtype=np.float64)[:, :3, :3]
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    R = np.ascontiguousarray(np.asarray(bone_T, dtype=np.float64)[:, :3, :3])
     if twist_ref is None and state is not None:
         twist_ref = state.twist
     frames, twist = _frames(fm, x, R, twist_ref, state=state)

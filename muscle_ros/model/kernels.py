@@ -908,3 +908,254 @@ def deform_vertices(x, frames, bind_node, bind_weight, bind_local, k, axial, rad
             if not math.isfinite(val):
                 ok = False
     return ok
+
+
+# ----------------------------------------------------------------------------
+# Local frames along the action lines (paper section 3.2; see frames.py)
+# ----------------------------------------------------------------------------
+FRAME_SEG_EPS = 1e-9        # m: shorter segments are zero-length, their direction is reused
+FOLD_EPS = 1e-8             # |u_in + u_out| below this: a 180-degree fold
+ANTI_EPS = 1e-12            # (1 + cos) below this: antiparallel unit vectors
+END_FREE = 100.0            # deg: end Z within this of its bone-carried rest Z: the paper's end X
+END_TRACK = 140.0           # deg: beyond this, the end X is tracked from the last posture
+REFLECTION, ROTATION = 0, 1  # transport methods
+
+
+@njit
+def _any_perpendicular(a0, a1, a2):
+    """A unit vector perpendicular to unit a, deterministic: a x e_k, k the axis of
+    the smallest |a_k| (the first on ties)."""
+    b0, b1, b2 = abs(a0), abs(a1), abs(a2)
+    if b0 <= b1 and b0 <= b2:
+        c0, c1, c2 = 0.0, a2, -a1          # a x e0
+    elif b1 <= b2:
+        c0, c1, c2 = -a2, 0.0, a0          # a x e1
+    else:
+        c0, c1, c2 = a1, -a0, 0.0          # a x e2
+    n = max(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), 1e-300)
+    return c0 / n, c1 / n, c2 / n
+
+
+@njit
+def rotate_min_vec(v0, v1, v2, a0, a1, a2, b0, b1, b2):
+    """The minimal rotation taking unit a to unit b, applied to v (Rodrigues,
+    ``c v + w x v + w (w.v) / (1 + c)`` with w = a x b, 1 + c = |a + b|^2 / 2).
+    Antiparallel (1 + c < ANTI_EPS): the rotation by pi about the axis perpendicular
+    to a closest to v, which leaves a v perpendicular to a unchanged."""
+    s0, s1, s2 = a0 + b0, a1 + b1, a2 + b2
+    h = 0.5 * (s0 * s0 + s1 * s1 + s2 * s2)
+    if h >= ANTI_EPS:
+        w0, w1, w2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+        wv = (w0 * v0 + w1 * v1 + w2 * v2) / h
+        return ((h - 1.0) * v0 + (w1 * v2 - w2 * v1) + wv * w0,
+                (h - 1.0) * v1 + (w2 * v0 - w0 * v2) + wv * w1,
+                (h - 1.0) * v2 + (w0 * v1 - w1 * v0) + wv * w2)
+    va = v0 * a0 + v1 * a1 + v2 * a2
+    k0, k1, k2 = v0 - va * a0, v1 - va * a1, v2 - va * a2
+    kn = math.sqrt(k0 * k0 + k1 * k1 + k2 * k2)
+    if kn > 1e-12:
+        k0, k1, k2 = k0 / kn, k1 / kn, k2 / kn
+    else:
+        k0, k1, k2 = _any_perpendicular(a0, a1, a2)
+    kv = 2.0 * (k0 * v0 + k1 * v1 + k2 * v2)
+    return kv * k0 - v0, kv * k1 - v1, kv * k2 - v2
+
+
+@njit
+def min_rotate_vec(v0, v1, v2, a0, a1, a2, b0, b1, b2):
+    """``min_rotation(a, b) @ v``: the minimal rotation taking unit a to unit b, as a
+    matrix ``I + K + K^2 / (1 + c)`` (K the cross-product matrix of w = a x b);
+    antiparallel: the rotation by pi about the deterministic perpendicular of a."""
+    s0, s1, s2 = a0 + b0, a1 + b1, a2 + b2
+    h = 0.5 * (s0 * s0 + s1 * s1 + s2 * s2)
+    if h >= ANTI_EPS:
+        w0, w1, w2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+        c0, c1, c2 = w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0      # w x v
+        d0, d1, d2 = w1 * c2 - w2 * c1, w2 * c0 - w0 * c2, w0 * c1 - w1 * c0      # w x (w x v)
+        return v0 + c0 + d0 / h, v1 + c1 + d1 / h, v2 + c2 + d2 / h
+    p0, p1, p2 = _any_perpendicular(a0, a1, a2)
+    pv = 2.0 * (p0 * v0 + p1 * v1 + p2 * v2)
+    return pv * p0 - v0, pv * p1 - v1, pv * p2 - v2
+
+
+@njit
+def frame_axes(x, R, seg_real, seg_first, seg_last, node_bone, seg_ref_local, in_seg, out_seg,
+               node_ref_local, u, seg_len, z):
+    """Segment directions u (N,3) (row N-1 zero: "no segment"), real segment lengths
+    seg_len (N-1,) (0 across muscle boundaries) and node Z axes z (N,3).
+
+    A zero-length segment takes the direction of the previous segment of its muscle,
+    else of the next one, else its rest direction carried by its first node's
+    dominant bone. Z: the bisecting-plane normal ``unit(u_in + u_out)`` (the tangent
+    at an end); at a 180-degree fold, the unit vector perpendicular to the incoming
+    segment closest to the node's rest X carried by its bone (its rest Y if that X
+    is within 1e-3 of the segment). R (B,3,3) bone rotations."""
+    n = x.shape[0]
+    valid = np.empty(max(n - 1, 0), dtype=np.bool_)
+    for s in range(n - 1):
+        d0, d1, d2 = x[s + 1, 0] - x[s, 0], x[s + 1, 1] - x[s, 1], x[s + 1, 2] - x[s, 2]
+        L = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        ok = L > FRAME_SEG_EPS
+        valid[s] = ok and seg_real[s]
+        if ok:
+            u[s, 0], u[s, 1], u[s, 2] = d0 / L, d1 / L, d2 / L
+        else:
+            u[s, 0], u[s, 1], u[s, 2] = 0.0, 0.0, 0.0
+        seg_len[s] = L if seg_real[s] else 0.0
+    u[n - 1, 0], u[n - 1, 1], u[n - 1, 2] = 0.0, 0.0, 0.0
+    for s in range(n - 1):
+        if not seg_real[s] or valid[s]:
+            continue
+        src = -1
+        for p in range(s - 1, seg_first[s] - 1, -1):
+            if valid[p]:
+                src = p
+                break
+        if src < 0:
+            for p in range(s + 1, seg_last[s] + 1):
+                if valid[p]:
+                    src = p
+                    break
+        if src >= 0:
+            u[s, 0], u[s, 1], u[s, 2] = u[src, 0], u[src, 1], u[src, 2]
+        else:
+            b = node_bone[s]
+            for i in range(3):
+                u[s, i] = R[b, i, 0] * seg_ref_local[s, 0] + R[b, i, 1] * seg_ref_local[s, 1] \
+                    + R[b, i, 2] * seg_ref_local[s, 2]
+    for a in range(n):
+        i0, i1 = in_seg[a], out_seg[a]
+        v0, v1, v2 = u[i0, 0] + u[i1, 0], u[i0, 1] + u[i1, 1], u[i0, 2] + u[i1, 2]
+        nv = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        if nv > FOLD_EPS:
+            z[a, 0], z[a, 1], z[a, 2] = v0 / nv, v1 / nv, v2 / nv
+            continue
+        # a fold is an inner node: it has an incoming segment
+        w0, w1, w2 = u[a - 1, 0], u[a - 1, 1], u[a - 1, 2]
+        b = node_bone[a]
+        best0 = best1 = best2 = 0.0
+        for col in range(2):
+            r0 = R[b, 0, 0] * node_ref_local[a, 0, col] + R[b, 0, 1] * node_ref_local[a, 1, col] \
+                + R[b, 0, 2] * node_ref_local[a, 2, col]
+            r1 = R[b, 1, 0] * node_ref_local[a, 0, col] + R[b, 1, 1] * node_ref_local[a, 1, col] \
+                + R[b, 1, 2] * node_ref_local[a, 2, col]
+            r2 = R[b, 2, 0] * node_ref_local[a, 0, col] + R[b, 2, 1] * node_ref_local[a, 1, col] \
+                + R[b, 2, 2] * node_ref_local[a, 2, col]
+            rw = r0 * w0 + r1 * w1 + r2 * w2
+            r0, r1, r2 = r0 - rw * w0, r1 - rw * w1, r2 - rw * w2
+            nr = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+            best0, best1, best2 = r0 / max(nr, 1e-300), r1 / max(nr, 1e-300), \
+                r2 / max(nr, 1e-300)
+            if col == 0 and nr > 1e-3:
+                break
+        z[a, 0], z[a, 1], z[a, 2] = best0, best1, best2
+
+
+@njit
+def frames_from_axes(R, u, seg_len, z, adr, num, end_node, end_bone, end_local, method,
+                     twist_ref, use_state, state_end_local, xe, frames, twist):
+    """Frames (N,3,3) (columns X, Y, Z) from the axes of :func:`frame_axes`, and the
+    twist (M,) of each muscle.
+
+    End X (xe (2M,3), written): the stored end frame carried by its bone and rotated
+    minimally onto the node's Z; with ``use_state``, an end whose Z has turned more
+    than END_FREE from its carried rest Z is blended (smoothstep in cos, fully at
+    END_TRACK) toward the last posture's X (``state_end_local`` (2M,3,2): X and Z in
+    bone coordinates) turned onto Z. In-between X: the first end's X transported
+    node by node (double reflection, or minimal rotation with ``method`` ROTATION),
+    then turned about Z by ``twist * s / L`` -- the twist, the angle from the
+    transported X to the last end's X at the last node, taken within pi of
+    ``twist_ref``."""
+    m_count = adr.shape[0]
+    lo = math.cos(math.radians(END_TRACK))
+    hi = math.cos(math.radians(END_FREE))
+    for e in range(2 * m_count):
+        b, a = end_bone[e], end_node[e]
+        fx = np.empty(3)
+        fz = np.empty(3)
+        for i in range(3):
+            fx[i] = R[b, i, 0] * end_local[e, 0, 0] + R[b, i, 1] * end_local[e, 1, 0] \
+                + R[b, i, 2] * end_local[e, 2, 0]
+            fz[i] = R[b, i, 0] * end_local[e, 0, 2] + R[b, i, 1] * end_local[e, 1, 2] \
+                + R[b, i, 2] * end_local[e, 2, 2]
+        ze0, ze1, ze2 = z[a, 0], z[a, 1], z[a, 2]
+        xs0, xs1, xs2 = rotate_min_vec(fx[0], fx[1], fx[2], fz[0], fz[1], fz[2], ze0, ze1, ze2)
+        beta = 1.0
+        if use_state:
+            t = (fz[0] * ze0 + fz[1] * ze1 + fz[2] * ze2 - lo) / (hi - lo)
+            t = min(max(t, 0.0), 1.0)
+            beta = t * t * (3.0 - 2.0 * t)            # 1: stateless, 0: tracked
+        if beta == 1.0:
+            xe[e, 0], xe[e, 1], xe[e, 2] = xs0, xs1, xs2
+            continue
+        px = np.empty(3)
+        pz = np.empty(3)
+        for i in range(3):
+            px[i] = R[b, i, 0] * state_end_local[e, 0, 0] + R[b, i, 1] * state_end_local[e, 1, 0] \
+                + R[b, i, 2] * state_end_local[e, 2, 0]
+            pz[i] = R[b, i, 0] * state_end_local[e, 0, 1] + R[b, i, 1] * state_end_local[e, 1, 1] \
+                + R[b, i, 2] * state_end_local[e, 2, 1]
+        xi0, xi1, xi2 = rotate_min_vec(px[0], px[1], px[2], pz[0], pz[1], pz[2], ze0, ze1, ze2)
+        c0, c1, c2 = xi1 * xs2 - xi2 * xs1, xi2 * xs0 - xi0 * xs2, xi0 * xs1 - xi1 * xs0
+        delta = math.atan2(c0 * ze0 + c1 * ze1 + c2 * ze2, xi0 * xs0 + xi1 * xs1 + xi2 * xs2)
+        ang = beta * delta
+        ca, sa = math.cos(ang), math.sin(ang)
+        q0, q1, q2 = ze1 * xi2 - ze2 * xi1, ze2 * xi0 - ze0 * xi2, ze0 * xi1 - ze1 * xi0
+        xe[e, 0], xe[e, 1], xe[e, 2] = ca * xi0 + sa * q0, ca * xi1 + sa * q1, ca * xi2 + sa * q2
+    for m in range(m_count):
+        first = adr[m]
+        last = adr[m] + num[m] - 1
+        # transport the first end's X node by node (frames[:, :, 0] holds it for now)
+        x0, x1, x2 = xe[m, 0], xe[m, 1], xe[m, 2]
+        frames[first, 0, 0], frames[first, 1, 0], frames[first, 2, 0] = x0, x1, x2
+        for j in range(first + 1, last + 1):
+            if method == REFLECTION:
+                n0, n1, n2 = u[j - 1, 0], u[j - 1, 1], u[j - 1, 2]
+                nx = 2.0 * (n0 * x0 + n1 * x1 + n2 * x2)
+                y0, y1, y2 = x0 - nx * n0, x1 - nx * n1, x2 - nx * n2
+                nz = 2.0 * (n0 * z[j - 1, 0] + n1 * z[j - 1, 1] + n2 * z[j - 1, 2])
+                v0 = z[j, 0] - (z[j - 1, 0] - nz * n0)
+                v1 = z[j, 1] - (z[j - 1, 1] - nz * n1)
+                v2 = z[j, 2] - (z[j - 1, 2] - nz * n2)
+                c2 = v0 * v0 + v1 * v1 + v2 * v2
+                g = 2.0 / c2 if c2 > 1e-30 else 0.0
+                vy = g * (v0 * y0 + v1 * y1 + v2 * y2)
+                x0, x1, x2 = y0 - vy * v0, y1 - vy * v1, y2 - vy * v2
+            else:
+                x0, x1, x2 = min_rotate_vec(x0, x1, x2, z[j - 1, 0], z[j - 1, 1], z[j - 1, 2],
+                                            z[j, 0], z[j, 1], z[j, 2])
+            frames[j, 0, 0], frames[j, 1, 0], frames[j, 2, 0] = x0, x1, x2
+        # the twist: from the transported X to the last end's X, about the last Z
+        t0, t1, t2 = xe[m_count + m, 0], xe[m_count + m, 1], xe[m_count + m, 2]
+        zl0, zl1, zl2 = z[last, 0], z[last, 1], z[last, 2]
+        c0, c1, c2 = x1 * t2 - x2 * t1, x2 * t0 - x0 * t2, x0 * t1 - x1 * t0
+        tw = math.atan2(c0 * zl0 + c1 * zl1 + c2 * zl2, x0 * t0 + x1 * t1 + x2 * t2)
+        ref = twist_ref[m]
+        tw = ref + (math.pi - (math.pi - (tw - ref)) % (2.0 * math.pi))
+        twist[m] = tw
+        total = 0.0
+        for s in range(first, last):
+            total += seg_len[s]
+        s_acc = 0.0
+        for j in range(first, last + 1):
+            if j > first:
+                s_acc += seg_len[j - 1]
+            if total > FRAME_SEG_EPS:
+                ratio = s_acc / total
+            else:
+                ratio = (j - first) / max(num[m] - 1, 1)
+            ang = ratio * tw
+            ca, sa = math.cos(ang), math.sin(ang)
+            xf0, xf1, xf2 = frames[j, 0, 0], frames[j, 1, 0], frames[j, 2, 0]
+            zz0, zz1, zz2 = z[j, 0], z[j, 1], z[j, 2]
+            q0, q1, q2 = zz1 * xf2 - zz2 * xf1, zz2 * xf0 - zz0 * xf2, zz0 * xf1 - zz1 * xf0
+            o0, o1, o2 = ca * xf0 + sa * q0, ca * xf1 + sa * q1, ca * xf2 + sa * q2
+            oz = o0 * zz0 + o1 * zz1 + o2 * zz2
+            o0, o1, o2 = o0 - oz * zz0, o1 - oz * zz1, o2 - oz * zz2
+            no = max(math.sqrt(o0 * o0 + o1 * o1 + o2 * o2), 1e-300)
+            o0, o1, o2 = o0 / no, o1 / no, o2 / no
+            frames[j, 0, 0], frames[j, 1, 0], frames[j, 2, 0] = o0, o1, o2
+            frames[j, 0, 1] = zz1 * o2 - zz2 * o1
+            frames[j, 1, 1] = zz2 * o0 - zz0 * o2
+            frames[j, 2, 1] = zz0 * o1 - zz1 * o0
+            frames[j, 0, 2], frames[j, 1, 2], frames[j, 2, 2] = zz0, zz1, zz2
