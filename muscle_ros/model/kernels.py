@@ -105,6 +105,9 @@ def _axis_closest(pa, pb, half):
     return t, u
 
 
+SCRATCH = 64               # floats of the small work vectors of one energy evaluation
+
+
 @njit
 def terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
           h, y, x_prev, u_prev,
@@ -114,12 +117,27 @@ def terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
     """Energy of all lines at x; fills grad (N,3), diag (N,3,3), off (N-1,3,3) and the
     fields' negative curvature ndiag/noff. h > 0 adds backward-Euler inertia and
     dampers. Returns (energy, has_negative_curvature)."""
+    return _terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y,
+                  x_prev, u_prev, rot, centre, radii, shape, repel, strength, influence,
+                  scale, reach, minor, pair_field, pair_seg, grad, diag, off, ndiag, noff,
+                  np.empty(SCRATCH))
+
+
+@njit
+def _terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
+          h, y, x_prev, u_prev,
+          rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
+          pair_field, pair_seg,
+          grad, diag, off, ndiag, noff, scratch):
+    """Energy of all lines at x; fills grad (N,3), diag (N,3,3), off (N-1,3,3) and the
+    fields' negative curvature ndiag/noff. h > 0 adds backward-Euler inertia and
+    dampers. Returns (energy, has_negative_curvature)."""
     n = x.shape[0]
     grad[:] = 0.0
     diag[:] = 0.0
     off[:] = 0.0
     energy = 0.0
-    hs = np.empty((3, 3))
+    hs = scratch[54:63].reshape((3, 3))
     for s in range(n - 1):
         k = seg_k[s]
         c = seg_c[s] if h > 0.0 else 0.0
@@ -186,7 +204,8 @@ def terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
         ndiag[:] = 0.0
         noff[:] = 0.0
         energy += _fields(x, rot, centre, radii, shape, repel, strength, influence, scale,
-                          reach, minor, pair_field, pair_seg, grad, diag, off, ndiag, noff)
+                          reach, minor, pair_field, pair_seg, grad, diag, off, ndiag, noff,
+                          scratch)
         for a in range(ndiag.shape[0]):
             if ndiag[a, 0, 0] != 0.0 or ndiag[a, 1, 1] != 0.0 or ndiag[a, 2, 2] != 0.0:
                 has_neg = True
@@ -227,20 +246,15 @@ def _centre_direction(minor, s0, s1, s2, inv, capsule, out):
 
 @njit
 def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
-            pair_field, pair_seg, grad, diag, off, ndiag, noff):
+            pair_field, pair_seg, grad, diag, off, ndiag, noff, scratch):
     energy = 0.0
-    pa = np.empty(3)
-    pb = np.empty(3)
-    q = np.empty(3)
-    inv = np.empty(3)
-    mn = np.empty(3)
-    mm = np.empty((3, 3))
-    hp = np.empty((3, 3))
-    hn = np.empty((3, 3))
-    sl = np.empty(3)
-    dqs = np.empty(3)
-    wva = np.empty(3)
-    wvb = np.empty(3)
+    # small work vectors as views of one scratch array: no allocation per call
+    pa, pb, q, inv = scratch[0:3], scratch[3:6], scratch[6:9], scratch[9:12]
+    mn, sl, dqs = scratch[12:15], scratch[15:18], scratch[18:21]
+    wva, wvb = scratch[21:24], scratch[24:27]
+    mm = scratch[27:36].reshape((3, 3))
+    hp = scratch[36:45].reshape((3, 3))
+    hn = scratch[45:54].reshape((3, 3))
     for p in range(pair_seg.shape[0]):
         f = pair_field[p]
         s = pair_seg[p]
@@ -541,9 +555,11 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
     dx = np.zeros((n, 3))
     trial = np.empty((n, 3))
     res = np.zeros(adr.shape[0])
-    energy, neg = terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y, x_prev,
-                        u_prev, rot, centre, radii, shape, repel, strength, influence, scale,
-                        reach, minor, pair_field, pair_seg, g1, d1, o1, nd1, no1)
+    scratch = np.empty(SCRATCH)
+    energy, neg = _terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y,
+                         x_prev, u_prev, rot, centre, radii, shape, repel, strength, influence,
+                         scale, reach, minor, pair_field, pair_seg, g1, d1, o1, nd1, no1,
+                         scratch)
     worst = _residual(g1, free, node_scale, adr, res)
     reg = reg0
     it = 0
@@ -588,10 +604,10 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
             for a in range(n):
                 for i in range(3):
                     trial[a, i] = x[a, i] + alpha * dx[a, i]
-            e_new, neg_new = terms(trial, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h,
-                                   y, x_prev, u_prev, rot, centre, radii, shape, repel, strength,
-                                   influence, scale, reach, minor, pair_field, pair_seg,
-                                   g2, d2, o2, nd2, no2)
+            e_new, neg_new = _terms(trial, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor,
+                                    gravity, h, y, x_prev, u_prev, rot, centre, radii, shape,
+                                    repel, strength, influence, scale, reach, minor,
+                                    pair_field, pair_seg, g2, d2, o2, nd2, no2, scratch)
             if math.isfinite(e_new) and e_new <= energy + ARMIJO * alpha * slope \
                     + 1e-12 * abs(energy):
                 accepted = True

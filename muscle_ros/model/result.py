@@ -50,7 +50,7 @@ class MuscleResult:
         return self.length / self.rest_length
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class SceneArrays:
     """The scene-wide arrays of one update (N nodes, M muscles, V vertices, B bones).
 
@@ -117,7 +117,7 @@ class MuscleViews(Mapping):
         return r
 
 
-@dataclass
+@dataclass(slots=True)
 class UpdateResult:
     """All muscles after one update; ``result[name]`` gives a :class:`MuscleResult`.
 

@@ -109,9 +109,7 @@ def update(model: Model, data: Data, positions=None, t=None, options: Options | 
         arrays = _meshes(model, arrays, frame_state, opt)
         if arrays is None:
             return _refused(model, data, t, unknown, rejected)
-    _readonly(q, x, v, pred, bones, elong, lengths, res)
-    if with_meshes:
-        _readonly(arrays.frames, arrays.vertices, arrays.volumes, arrays.colors)
+    _readonly(q, x, v, pred, bones)           # the state: replaced, never written into
     worst = float(res.max()) if len(res) else 0.0
     result = UpdateResult(MuscleViews(model.layout, arrays, int(iters), opt.tolerance), t,
                           int(iters), worst, unknown, rejected, reset,
