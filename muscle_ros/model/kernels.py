@@ -894,13 +894,13 @@ def line_update(
 
 
 @njit
-def deform_vertices(x, frames, bind_node, bind_weight, bind_local, k, axial, radial, out,
-                    parts):
+def deform_vertices(x, frames, bind_node, bind_weight, bind_local, k, vert_param, axial,
+                    radial, out, parts):
     """Mesh vertices (V,3) from node positions x (N,3) and frames (N,3,3) (columns X, Y,
     Z): ``v = (1 - w)(x_a + F_a S p_a) + w (x_b + F_b S p_b)``, ``S = diag(k, k, 1)``.
 
-    bind_node (V,2), bind_weight (V,), bind_local (V,2,3) from the binding; k (V,)
-    radial factor. With ``parts`` also writes the axial part (k = 0) and the radial
+    bind_node (V,2), bind_weight (V,), bind_local (V,2,3) from the binding; k (U,) the
+    radial factor of each vertex parameter, vert_param (V,) the vertex's parameter. With ``parts`` also writes the axial part (k = 0) and the radial
     part (the coefficient of k) to ``axial``/``radial`` (V,3), which the exact-volume
     rule needs. Returns False if a vertex is not finite."""
     ok = True
@@ -911,7 +911,7 @@ def deform_vertices(x, frames, bind_node, bind_weight, bind_local, k, axial, rad
         wa = 1.0 - wb
         ax_, ay_, az_ = bind_local[v, 0, 0], bind_local[v, 0, 1], bind_local[v, 0, 2]
         bx_, by_, bz_ = bind_local[v, 1, 0], bind_local[v, 1, 1], bind_local[v, 1, 2]
-        kv = k[v]
+        kv = k[vert_param[v]]
         for c in range(3):
             ax = wa * (x[a, c] + frames[a, c, 2] * az_) + wb * (x[b, c] + frames[b, c, 2] * bz_)
             rd = wa * (frames[a, c, 0] * ax_ + frames[a, c, 1] * ay_) \

@@ -463,8 +463,8 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
 
     V = v_off
     rest_v = cat(verts, (0, 3))
-    triangles = cat(tris, (0, 3), np.int64)
-    bind_node = cat(b_node, (0, 2), np.intp)
+    triangles = cat(tris, (0, 3), np.int32)         # int32: half the index traffic
+    bind_node = cat(b_node, (0, 2), np.int32)       # int32: half the memory traffic
     w = cat(b_w, (0,))
     loc = cat(b_loc, (0, 2, 3))
     # spline: segment values -> interval coefficients -> parameter values
@@ -489,9 +489,9 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
                    tri_adr=np.array(tri_adr, dtype=np.intp),
                    tri_num=np.array(tri_num, dtype=np.intp), rest_vertices=rest_v,
                    triangles=triangles, tri_t=np.ascontiguousarray(triangles.T),
-                   vert_muscle=cat(vm, (0,), np.intp), tri_muscle=cat(tm, (0,), np.intp),
+                   vert_muscle=cat(vm, (0,), np.intp), tri_muscle=cat(tm, (0,), np.int32),
                    bind_node=bind_node, bind_weight=w, bind_local=loc, vert_s=cat(v_s, (0,)),
-                   vert_tendon=cat(v_tend, (0,), bool), vert_param=cat(v_par, (0,), np.intp),
+                   vert_tendon=cat(v_tend, (0,), bool), vert_param=cat(v_par, (0,), np.int32),
                    param_s=cat(p_s, (0,)), param_tendon=cat(p_tend, (0,), bool),
                    param_muscle=cat(p_mus, (0,), np.intp), spline=ops,
                    spline_kind=spline, closed=np.array(closed, dtype=bool),
@@ -543,14 +543,15 @@ def radial_factor(vertex_e, tendon, rule="volume") -> np.ndarray:
 
 
 def _deform(mm, x, frames, k, parts=False):
-    """(vertices, axial parts, radial parts), each (V, 3): v = axial + k radial (the
-    parts only with ``parts``, else None)."""
+    """(vertices, axial parts, radial parts), each (V, 3): v = axial + k radial, k (U,)
+    per vertex parameter (the parts only with ``parts``, else None)."""
     V = mm.n_vertices
     out = np.empty((V, 3))
     axial, radial = (np.empty((V, 3)), np.empty((V, 3))) if parts else (out, out)
     kernels.deform_vertices(np.ascontiguousarray(x, dtype=np.float64),
                             np.ascontiguousarray(frames, dtype=np.float64), mm.bind_node,
-                            mm.bind_weight, mm.bind_local, k, axial, radial, out, parts)
+                            mm.bind_weight, mm.bind_local, k, mm.vert_param, axial, radial, out,
+                            parts)
     return (out, axial, radial) if parts else (out, None, None)
 
 
@@ -640,7 +641,7 @@ def deform_meshes(mesh_model: MeshModel, x, frames, elongation, rule: str = "vol
     if rule not in RULES:
         raise ValueError(f"unknown rule '{rule}' (expected one of {RULES})")
     k = radial_factor(param_elongation(mm, elongation), mm.param_tendon, rule)   # (U,)
-    verts, c, r = _deform(mm, x, frames, k[mm.vert_param], parts=rule == "exact")
+    verts, c, r = _deform(mm, x, frames, k, parts=rule == "exact")
     if rule == "exact":
         tend = np.flatnonzero(mm.param_tendon[mm.vert_param])
         c_fixed = c.copy()
