@@ -294,6 +294,9 @@ def run_demo(duration: float = 10.0, out_dir: str = "out", scene_path: str | Non
     mcap_path = os.path.join(out_dir, "demo.mcap")
     png_path = os.path.join(out_dir, "muscle_lengths.png")
 
+    stream.write(f"loading {os.path.basename(scene_path)} (a first run also compiles the "
+                 "numerical kernels once, cached afterwards)\n")
+    stream.flush()
     ctx = Context()
     init_kw = {} if domain_id is None else {"domain_id": int(domain_id)}
     rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO, **init_kw)
@@ -308,6 +311,11 @@ def run_demo(duration: float = 10.0, out_dir: str = "out", scene_path: str | Non
             Parameter("strain_colors", value=True)])
         nodes.append(muscle)
         scene = muscle.scene
+        # one full update before the clock starts: on a first run it compiles the
+        # numerical kernels (tens of seconds on 2 cores), which would otherwise eat the
+        # demo's window; then back to rest
+        scene.update(scene.joint_positions(), meshes=True)
+        scene.reset()
         names = scene.joint_names
         limits = {j.name: (j.lower, j.upper) for j in scene.model.spec.skeleton.joints}
         motion = demo_motion(names, {k: (None if not math.isfinite(lo) else lo,
