@@ -792,7 +792,9 @@ def line_update(
     ``n_steps`` backward-Euler steps of ``h`` s with the predefined positions
     interpolated linearly from ``pred_prev`` (0 steps: dynamic nodes stay put).
     Outputs (written): bones (B,4,4); x_out, v_out, pred_out (N,3); seg_len,
-    elong (N-1,) (length over relaxed rest length); lengths, res (M,).
+    elong (N-1,) (length over relaxed rest length); lengths (M,); res (M,) the
+    residual per muscle (dynamic mode: the worst over the internal steps, so an
+    unconverged step is never hidden by a converged last one).
     Returns (iterations, ok): ok is False -- and the outputs meaningless -- when the
     posture puts a predefined node beyond MAX_COORDINATE or gives a non-finite
     number anywhere.
@@ -847,8 +849,8 @@ def line_update(
                         else (p[i, c] - p_before[i, c]) / h
                     p_before[i, c] = p[i, c]
             xp = xs
-            for k in range(res.shape[0]):
-                res[k] = r[k]
+            for k in range(res.shape[0]):       # the worst over the internal steps
+                res[k] = max(res[k], r[k])
         for i in range(n):
             for c in range(3):
                 x_out[i, c] = xp[i, c] if (dynamic[i] or n_steps > 0) else pred_out[i, c]
