@@ -160,9 +160,10 @@ def test_time_step_1e_4():
 
 
 @pytest.mark.parametrize("timestamps", [True, False])
-def test_time_step_1s(timestamps):
-    """A 1 s internal step is close to a quasi-static solve (m / h^2 << k)."""
-    scene = _sine_scene(1.0)
+def test_time_step_largest(timestamps):
+    """The largest internal step allowed (0.1 s) is close to a quasi-static solve
+    (m / h^2 << k)."""
+    scene = _sine_scene(0.1)
     q = scene_from([straight(10, insertion="arm", belly={"stiffness": 5.0, "damping": 0.05})])
     target = q.update({"r": 0.5})["m"].nodes
     rate = 30.0
@@ -173,7 +174,7 @@ def test_time_step_1s(timestamps):
         assert_finite(r)
         assert r.iterations <= scene.options.max_iterations
     if timestamps:
-        assert scene.data.steps == 3
+        assert scene.data.steps == 32
     assert r.residual < scene.options.tolerance
     assert np.linalg.norm(r["m"].nodes - target, axis=1).max() < 1e-4   # measured 1e-5
 

@@ -24,7 +24,10 @@ class MuscleResult:
     elongation : (n-1,) float per-segment length / relaxed rest length
     iterations : int          Newton iterations of this update (shared by all muscles)
     residual : float          final largest net force / pretension on a dynamic node
-    converged : bool          residual within the tolerance of the update
+                              (dynamic mode: of the update's last internal step)
+    converged : bool          residual within the tolerance of the update (False: the
+                              solve stopped at ``max_iterations`` or could not proceed;
+                              the line is the last iterate, flagged)
     frames : (n, 3, 3)        node frames (columns X, Y, Z), when meshes were computed
     vertices : (V, 3) m, triangles : (T, 3) int (indices into ``vertices``), volume,
     rest_volume (m^3, closed meshes), colors (V, 4) float32 -- when meshes were computed
@@ -123,6 +126,10 @@ class UpdateResult:
 
     t : s or None; iterations : Newton iterations (all muscles, summed over internal
     steps); residual : the worst muscle's; converged : every muscle within tolerance.
+    clamped_joints : input joints whose value was outside their limits and was clamped
+    (``joint_limits="clamp"``). steps : internal steps run (dynamic mode);
+    steps_clamped : the time gap asked for more than ``max_steps`` steps and was
+    clamped (the internal clock re-based to ``t``).
     bones : (B, 4, 4) bone transforms of the posture (root frame), ``bone_names`` (B,).
     arrays : the scene-wide :class:`SceneArrays` the muscle views slice.
     """
@@ -142,6 +149,9 @@ class UpdateResult:
     bone_names: list = field(default_factory=list)
     arrays: SceneArrays | None = None
     meshes: bool = False         # meshes were computed for this result
+    clamped_joints: list = field(default_factory=list)  # clamped to their limits
+    steps: int = 0               # internal steps of the dynamic mode run by this update
+    steps_clamped: bool = False  # the gap needed more than max_steps steps: clamped
 
     def __getitem__(self, name) -> MuscleResult:
         return self.muscles[name]

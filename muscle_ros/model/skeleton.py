@@ -5,7 +5,9 @@ into flat arrays (joints in topological order, parent indices, origins, axes);
 :meth:`Skeleton.forward` maps a joint-position vector to the (B, 4, 4) bone
 transforms in the root frame (:func:`.kernels.forward_kinematics`).
 :meth:`Skeleton.apply_positions` turns ``{name: value}`` into a new joint vector:
-joints a message leaves out keep their last value.
+joints a message leaves out keep their last value; :meth:`Skeleton.clamp_to_limits`
+clamps a joint vector to the input joints' limits (the ``clamp`` policy of
+:class:`~.options.Options`).
 """
 from __future__ import annotations
 
@@ -35,6 +37,10 @@ class Skeleton:
     joint_axis : (J, 3) float         unit axis in the child frame
     joint_kind : (J,) int             0 revolute/continuous, 1 prismatic, 2 fixed
     lower, upper : (J,) float         limits (rad or m), +-inf where none
+    input_lower, input_upper : (len(input_joints),) float
+                                      limits of the input joints (rad or m) as clamping
+                                      applies them: +-inf for continuous joints, open
+                                      limits and invalid ones (lower > upper, NaN)
     """
 
     def __init__(self, spec: SkeletonSpec, keep_bones=None):
@@ -102,11 +108,22 @@ class Skeleton:
         self._mul = np.array(mul, dtype=np.float64)
         self._off = np.array(off, dtype=np.float64)
         self.rest = np.array([spec.rest.get(n, 0.0) for n in self.input_joints], dtype=np.float64)
+        by_name = {j.name: j for j in spec.joints}
+        lo, hi = [], []
+        for n in self.input_joints:
+            j = by_name[n]
+            a, b = float(j.lower), float(j.upper)
+            if j.type == "continuous" or not a <= b:     # NaN compares False too
+                a, b = -math.inf, math.inf
+            lo.append(a)
+            hi.append(b)
+        self.input_lower = np.array(lo, dtype=np.float64)
+        self.input_upper = np.array(hi, dtype=np.float64)
         # the input joints that move some kept bone
         self.root_index = index[root]
         for a in (self.joint_parent, self.joint_child, self.joint_kind, self.joint_axis,
                   self.joint_origin, self.lower, self.upper, self._src, self._mul, self._off,
-                  self.rest):
+                  self.rest, self.input_lower, self.input_upper):
             a.flags.writeable = False
         self.moving_inputs = sorted({self.input_joints[s] for s, k in zip(src, self.joint_kind)
                                      if k != _FIXED})
@@ -159,3 +176,19 @@ class Skeleton:
                 continue
             out[i] = v
         return out, unknown, bad
+
+    def clamp_to_limits(self, q: np.ndarray) -> tuple[np.ndarray, list]:
+        """The joint vector ``q`` clamped to the input joints' limits (``q`` is not
+        modified; when nothing is out of range, ``q`` itself is returned).
+
+        Returns (vector, names of the joints that were clamped), names in the order
+        of :attr:`input_joints`. Continuous joints and open (+-inf) limits are never
+        clamped; prismatic limits are in metres, revolute ones in radians.
+        """
+        lo, hi = self.input_lower, self.input_upper
+        below, above = q < lo, q > hi
+        if not (below.any() or above.any()):
+            return q, []
+        out = np.minimum(np.maximum(q, lo), hi)
+        names = [self.input_joints[i] for i in np.flatnonzero(below | above)]
+        return out, names

@@ -5,9 +5,11 @@
 The path of a joint value through an update:
 
 1. :meth:`.skeleton.Skeleton.apply_positions` -- ``{name: value}`` onto the joint
-   vector (unknown names ignored, non-numeric or non-finite values refused);
+   vector (unknown names ignored, non-numeric or non-finite values refused), then
+   (``joint_limits="clamp"``) :meth:`.skeleton.Skeleton.clamp_to_limits`;
 2. the dynamic mode's clock (:func:`_clock`) -- how many internal steps of
-   ``time_step`` the time ``t`` asks for, gaps clamped, time going backwards a reset;
+   ``time_step`` the time ``t`` asks for, gaps clamped to ``max_gap`` and to
+   ``max_steps`` steps, time going backwards a reset;
 3. :func:`.kernels.line_update` -- one compiled call: forward kinematics, carried
    nodes, field poses, the Newton relaxation (or the dynamic steps), segment
    lengths, elongations, per-muscle lengths and residuals;
@@ -28,7 +30,7 @@ from . import kernels
 from . import mesh as meshmod
 from .data import Data
 from .model import Model, run_line_kernel
-from .options import Options
+from .options import TIME_STEP_RANGE, Options
 from .result import MuscleViews, SceneArrays, UpdateResult
 
 QUASI_STATIC, FROM_LAST, DYNAMIC = 0, 1, 2       # kernels.line_update start codes
@@ -44,23 +46,54 @@ def _finite_time(t):
     return t if math.isfinite(t) else None
 
 
+def _time_step(h) -> float:
+    """The internal step: ``time_step`` itself when it is within
+    :data:`.options.TIME_STEP_RANGE` (always, for validated options); otherwise (a
+    solver section built in code, never validated) the nearest end of the range."""
+    lo, hi = TIME_STEP_RANGE
+    if lo <= h <= hi:
+        return h
+    return lo if h < lo else hi                 # NaN: hi
+
+
 def _clock(data: Data, t, options: Options):
-    """Dynamic mode: (start code, internal steps, t0, h, steps, reset) for time ``t``."""
-    h = options.time_step
+    """Dynamic mode: (start code, internal steps, t0, h, steps, reset, steps clamped)
+    for time ``t``.
+
+    The clock counts ``steps`` internal steps of ``h`` s since ``t0``; an update
+    runs the steps between the last count and ``floor((t - t0) / h)``. A gap longer
+    than ``max_gap`` integrates ``max_gap`` only; one that needs more than
+    ``max_steps`` steps runs ``max_steps`` and re-bases the clock so that ``t`` is
+    on it. Every path is plain float arithmetic compared before any conversion to
+    an integer, so no time (huge, tiny, going backwards) raises.
+    """
+    h = _time_step(options.time_step)
+    cap = options.max_steps
     t0, steps = data.t0, data.steps
     if data.h != h and data.t is not None:     # a new internal step: count from now
         t0, steps = data.t, 0
     if t is None:
-        return DYNAMIC, 1, t0, h, steps + 1, False
+        return DYNAMIC, 1, t0, h, steps + 1, False, False
     if data.t is None or t0 is None:
-        return DYNAMIC, 0, t, h, 0, False
+        return DYNAMIC, 0, t, h, 0, False, False
     gap = t - data.t
     if gap < 0:                                 # time went backwards (bag loop): reset
-        return FROM_LAST, 0, t, h, 0, True
+        return FROM_LAST, 0, t, h, 0, True, False
     if gap > options.max_gap:                   # a pause or a jump: do not integrate it
         t0 = t - options.max_gap - steps * h
-    target = int(math.floor((t - t0) / h + 1e-9))
-    return DYNAMIC, max(target - steps, 0), t0, h, target, False
+        n = options.max_gap / h + 1e-9          # the steps of max_gap (t0 may have lost
+        if n < cap + 1:                         # precision to a huge t: not from t - t0)
+            n = math.floor(n)
+            return DYNAMIC, n, t0, h, steps + n, False, False
+    else:
+        x = (t - t0) / h + 1e-9
+        n = x - steps
+        if n < cap + 1:                         # floor(n) <= cap
+            target = math.floor(x)
+            return DYNAMIC, max(target - steps, 0), t0, h, target, False, False
+    # more steps than the cap (or not a number): run the cap, re-base the clock on t
+    target = steps + cap
+    return DYNAMIC, cap, t - target * h, h, target, False, True
 
 
 def _readonly(*arrays):
@@ -79,6 +112,9 @@ def update(model: Model, data: Data, positions=None, t=None, options: Options | 
     """
     opt = model.options if options is None else options
     q, unknown, rejected = model.skeleton.apply_positions(data.q, positions or {})
+    clamped = []
+    if opt.joint_limits == "clamp":
+        q, clamped = model.skeleton.clamp_to_limits(q)
     t = _finite_time(t)
     quasi = opt.mode == "quasi_static"
     last = data.last
@@ -87,11 +123,12 @@ def update(model: Model, data: Data, positions=None, t=None, options: Options | 
             and last.residual <= opt.tolerance and (last.meshes or not meshes) \
             and q.tobytes() == data.q_last.tobytes():
         return replace(last, t=t, unknown_joints=unknown, rejected_joints=rejected,
-                       recomputed=False)
+                       clamped_joints=clamped, recomputed=False)
     if quasi:
-        start, n_steps, t0, h, steps, reset = QUASI_STATIC, 0, data.t0, data.h, data.steps, False
+        start, n_steps, t0, h, steps, reset, steps_clamped = \
+            QUASI_STATIC, 0, data.t0, data.h, data.steps, False, False
     else:
-        start, n_steps, t0, h, steps, reset = _clock(data, t, opt)
+        start, n_steps, t0, h, steps, reset, steps_clamped = _clock(data, t, opt)
     v_prev = np.zeros_like(data.v) if reset else data.v
     lines = model.lines
     ok, iters, bones, x, v, pred, elong, lengths, res = run_line_kernel(
@@ -99,7 +136,7 @@ def update(model: Model, data: Data, positions=None, t=None, options: Options | 
         v_prev, data.pred, data.dynamic, start, n_steps, h if h is not None else 0.0,
         opt.tolerance, opt.max_iterations, model.reg)
     if not ok:
-        return _refused(model, data, t, unknown, rejected)
+        return _refused(model, data, t, unknown, rejected, clamped)
     arrays = SceneArrays(x, elong, lengths, res, bones)
     with_meshes = meshes and model.meshes.n_vertices > 0
     frame_state = data.frames
@@ -108,14 +145,15 @@ def update(model: Model, data: Data, positions=None, t=None, options: Options | 
     if with_meshes:
         arrays = _meshes(model, arrays, frame_state, opt)
         if arrays is None:
-            return _refused(model, data, t, unknown, rejected)
+            return _refused(model, data, t, unknown, rejected, clamped)
     _readonly(q, x, v, pred, bones)           # the state: replaced, never written into
     worst = float(res.max()) if len(res) else 0.0
     result = UpdateResult(MuscleViews(model.layout, arrays, int(iters), opt.tolerance), t,
                           int(iters), worst, unknown, rejected, reset,
                           converged=worst <= opt.tolerance, bones=bones,
                           bone_names=model.skeleton.bone_names, arrays=arrays,
-                          meshes=meshes)
+                          meshes=meshes, clamped_joints=clamped, steps=int(n_steps),
+                          steps_clamped=steps_clamped)
     # commit
     data.q, data.x, data.v, data.pred, data.bones = q, x, v, pred, bones
     data.t = t if t is not None else data.t
@@ -141,7 +179,7 @@ def _meshes(model: Model, arrays: SceneArrays, frame_state, opt: Options):
     return replace(arrays, frames=frames, vertices=verts, volumes=vols, colors=colors)
 
 
-def _refused(model: Model, data: Data, t, unknown, rejected) -> UpdateResult:
+def _refused(model: Model, data: Data, t, unknown, rejected, clamped) -> UpdateResult:
     """The result of a posture whose numbers cannot be used: the last result (or the
     rest line), flagged; ``data`` is left as it was, and the next posture is
     recomputed."""
@@ -153,4 +191,5 @@ def _refused(model: Model, data: Data, t, unknown, rejected) -> UpdateResult:
                             0.0, bones=rest.bones, bone_names=model.skeleton.bone_names,
                             arrays=rest)
     return replace(last, t=t, unknown_joints=unknown, rejected_joints=rejected,
-                   recomputed=False, posture_rejected=True)
+                   clamped_joints=clamped, recomputed=False, posture_rejected=True,
+                   steps=0, steps_clamped=False)
