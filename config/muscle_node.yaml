@@ -19,8 +19,9 @@ muscle_node:
     mode: ""                    # "" | quasi_static | dynamic
     tolerance: 0.0              # Newton residual tolerance, 0 .. 1
     max_iterations: 0           # Newton iterations per posture, 0 .. 10000
-    time_step: 0.0              # s, internal step of the dynamic mode, 0 .. 1
+    time_step: 0.0              # s, internal step of the dynamic mode, 1e-5 .. 0.1 (0 = the scene's)
     max_gap: 0.0                # s, longest gap integrated in dynamic mode, 0 .. 60
+    joint_limits: clamp         # clamp (to the joint's limits, warned) | free (used as given)
 
     max_marker_rate: 0.0        # Hz of message time, 0 = every update (e.g. 30.0 for a 1 kHz stream)
     strain_colors: false        # per-vertex strain colours (blue shortened, red lengthened)

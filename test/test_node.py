@@ -99,7 +99,8 @@ def test_muscle_report_levels_and_values():
     assert r.level == diag.WARN and "shortened" in r.message
     keys = [k for k, _ in r.values]
     assert keys == ["length", "rest_length", "length_ratio", "elongation_min", "elongation_max",
-                    "elongation_mean", "iterations", "residual"]
+                    "elongation_mean", "iterations", "residual", "converged"]
+    assert dict(r.values)["converged"] == "1"
     assert all(np.isfinite(float(v)) for _, v in r.values)
     assert diag.muscle_report(m, 0.2, 0.3).level == diag.OK
     m.length = 1.5
@@ -112,6 +113,24 @@ def test_muscle_report_levels_and_values():
     r = diag.muscle_report(m, 0.2, 0.3)
     assert r.level == diag.ERROR and "residual" not in dict(r.values)
     assert diag.level_byte(diag.WARN) == DiagnosticStatus.WARN == b"\x01"
+
+
+def test_muscle_report_warns_when_the_solve_did_not_converge():
+    m = SimpleNamespace(name="b", length=1.0, rest_length=1.0, elongation=np.array([1.0, 1.0]),
+                        iterations=30, residual=0.053, converged=False, volume=None,
+                        rest_volume=None)
+    r = diag.muscle_report(m, 0.2, 0.3)
+    assert r.level == diag.WARN
+    assert r.message.startswith("did not converge (residual 0.053 after 30 iterations)")
+    assert dict(r.values)["converged"] == "0" and dict(r.values)["residual"] == "0.053"
+    m.length = 2.0                                    # out of range too: both said
+    r = diag.muscle_report(m, 0.2, 0.3)
+    assert r.level == diag.WARN and "did not converge" in r.message and "lengthened" in r.message
+    m.converged, m.length = True, 1.0
+    assert diag.muscle_report(m, 0.2, 0.3).level == diag.OK
+    m.converged, m.residual = False, float("nan")     # non-finite stays ERROR
+    r = diag.muscle_report(m, 0.2, 0.3)
+    assert r.level == diag.ERROR and dict(r.values)["converged"] == "0"
 
 
 def test_volume_ratios_keep_the_stamp_of_the_update_that_computed_them():
@@ -363,7 +382,7 @@ def test_parameter_validation(ros):
     rejected = {
         "tolerance": -1.0, "max_iterations": -3, "time_step": 5.0, "max_marker_rate": -1.0,
         "mode": "fast", "color": [1.5, 0.0, 0.0, 1.0], "volume_rule": "bogus",
-        "diagnostics_rate": 1000.0,
+        "diagnostics_rate": 1000.0, "joint_limits": "bounce",
     }
     for name, value in rejected.items():
         res = node.set_parameters([Parameter(name, value=value)])[0]
@@ -400,6 +419,88 @@ def test_parameter_validation(ros):
     req.parameters = [Parameter("max_marker_rate", value=30.0).to_parameter_msg()]
     res = ros.call_service(SetParameters, "/muscle_node/set_parameters", req)
     assert res.results[0].successful and node._gate.rate == 30.0
+
+
+def test_not_converged_is_flagged_warned_and_counted(ros):
+    """One Newton iteration cannot relax the flexed arm: every result says so, the
+    muscles' diagnostics go WARN with converged 0, the node counts the updates and
+    warns once (throttled)."""
+    node, mrec, drec = started(ros, markers=False, max_iterations=1, diagnostics_rate=20.0)
+    agg = ros.listen(DiagnosticArray, "/diagnostics")
+    assert node.scene.options.max_iterations == 1
+    ros.send(drec, FLEX, 20.0)
+    st = diag_for(drec, to_stamp(20.0))
+    biceps = st["muscle_node: biceps"]
+    assert biceps.level == DiagnosticStatus.WARN
+    assert "did not converge" in biceps.message
+    assert values(biceps)["converged"] == "0"
+    assert float(values(biceps)["residual"]) > node.scene.options.tolerance
+    assert values(st["muscle_node: slider"])["converged"] == "1"    # nothing moved it
+    first = node.stats.not_converged
+    assert first >= 1 and node.stats.warnings["not_converged"] == 1
+    sent = ros.send(drec, {"elbow_flexion": 2.0, "shoulder_abduction": 0.3}, 21.0)
+    assert first + 1 <= node.stats.not_converged <= first + sent
+    assert node.stats.warnings["not_converged"] == 1               # throttled
+
+    def aggregate_warns():
+        for arr in agg.snapshot():
+            for status in arr.status:
+                if status.name == "muscle_node: model" and status.level == DiagnosticStatus.WARN \
+                        and "did not converge" in status.message \
+                        and int(values(status)["not_converged"]) >= 1:
+                    return True
+        return False
+    assert wait_for(aggregate_warns)
+    # with the scene's 40 iterations the same posture converges: OK, nothing counted
+    assert node.set_parameters([Parameter("max_iterations", value=0)])[0].successful
+    count = node.stats.not_converged
+    ros.send(drec, FLEX, 22.0)
+    biceps = diag_for(drec, to_stamp(22.0))["muscle_node: biceps"]
+    assert values(biceps)["converged"] == "1" and "did not converge" not in biceps.message
+    assert node.stats.not_converged == count
+
+
+def test_joint_limits_clamp_by_default_and_free_on_request(ros):
+    node, mrec, drec = started(ros, markers=False)
+    assert node.scene.options.joint_limits == "clamp"
+    ros.send(drec, {"elbow_flexion": 5.0, "shoulder_abduction": 0.0}, 30.0)   # limit 2.6
+    assert node.scene.joint_positions()["elbow_flexion"] == 2.6
+    assert node.stats.clamped >= 1 and node.stats.warnings["clamped"] == 1
+    clamped = diag_for(drec, to_stamp(30.0))["muscle_node: biceps"]
+    ros.send(drec, {"elbow_flexion": 2.6, "shoulder_abduction": 0.0}, 31.0)
+    at_limit = diag_for(drec, to_stamp(31.0))["muscle_node: biceps"]
+    assert values(clamped)["length"] == values(at_limit)["length"]
+    count = node.stats.clamped
+    ros.send(drec, {"elbow_flexion": 1.0, "shoulder_abduction": 0.0}, 32.0)
+    assert node.stats.clamped == count                               # within limits
+    # the parameter: validated, applied live
+    res = node.set_parameters([Parameter("joint_limits", value="wrap")])[0]
+    assert not res.successful and "joint_limits" in res.reason
+    assert node.set_parameters([Parameter("joint_limits", value="free")])[0].successful
+    assert node.scene.options.joint_limits == "free"
+    ros.send(drec, {"elbow_flexion": 3.0, "shoulder_abduction": 0.0}, 33.0)
+    assert node.scene.joint_positions()["elbow_flexion"] == 3.0
+    assert node.stats.clamped == count
+    free = diag_for(drec, to_stamp(33.0))["muscle_node: biceps"]
+    assert values(free)["length"] != values(at_limit)["length"]
+
+
+def test_dynamic_time_step_range_and_step_cap(ros):
+    node, mrec, drec = started(ros, markers=False, mode="dynamic", time_step=1e-5,
+                               max_gap=60.0)
+    for bad in (1e-7, 1e-300):                      # within rclpy's range, below ours
+        res = node.set_parameters([Parameter("time_step", value=bad)])[0]
+        assert not res.successful and "[1e-05, 0.1]" in res.reason, bad
+    assert not node.set_parameters([Parameter("time_step", value=0.2)])[0].successful
+    assert node.scene.options.time_step == 1e-5
+    ros.send(drec, REST, 100.0)
+    before = node.stats.steps_clamped
+    ros.send(drec, FLEX, 110.0)                     # 10 s of 1e-5 s steps: clamped to 1000
+    assert node.stats.steps_clamped >= before + 1
+    assert node.stats.warnings["steps_clamped"] == 1
+    assert node.scene.data.t0 + node.scene.data.steps * 1e-5 == pytest.approx(110.0, abs=1e-4)
+    biceps = diag_for(drec, to_stamp(110.0))["muscle_node: biceps"]
+    assert all(np.isfinite(float(v)) for _, v in values(biceps).items())
 
 
 def test_lod_scales_the_geometry(ros):
@@ -463,6 +564,8 @@ def test_aggregate_on_slash_diagnostics(ros):
     arr = [a for a in agg.snapshot() if len(a.status) > 1][-1]
     model = next(s for s in arr.status if s.name == "muscle_node: model")
     assert model.hardware_id and int(values(model)["updates"]) >= 1
+    for key in ("not_converged", "clamped", "steps_clamped"):
+        assert values(model)[key] == "0", key
     biceps = next(s for s in arr.status if s.name == "muscle_node: biceps")
     assert biceps.level == DiagnosticStatus.WARN
 

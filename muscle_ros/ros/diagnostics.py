@@ -18,7 +18,8 @@ Conventions (PlotJuggler and rqt_runtime_monitor read them):
   the field is a ``byte``, and a Python int assigned to it is not what goes on
   the wire.
 * WARN when ``length / rest_length`` leaves ``[1 - shortening, 1 + lengthening]``
-  (the muscle's ``range`` in the scene file).
+  (the muscle's ``range`` in the scene file), and WARN when the muscle's solve did
+  not converge (key ``converged`` 0; 1 when it did).
 """
 from __future__ import annotations
 
@@ -140,7 +141,11 @@ def muscle_report(m, shortening: float, lengthening: float, volume=None) -> Musc
     Values (in this order): length, rest_length, length_ratio, elongation_min,
     elongation_max, elongation_mean, volume_ratio and volume_ratio_stamp (both
     from the first mesh on, so the keys stay the same while meshes are skipped;
-    the stamp says which update the ratio belongs to), iterations, residual.
+    the stamp says which update the ratio belongs to), iterations, residual,
+    converged (1 or 0: the residual within the solver's tolerance).
+
+    Level: ERROR when a value is not finite; else WARN when the solve did not
+    converge (the message says so first) or the length ratio is out of range.
     """
     length, rest = float(m.length), float(m.rest_length)
     ratio = length / rest if rest > 0 else float("nan")
@@ -155,7 +160,9 @@ def muscle_report(m, shortening: float, lengthening: float, volume=None) -> Musc
     if volume is not None:
         raw.append(("volume_ratio", float(volume[0])))
         stamp = stamp_text(*volume[1])
-    raw += [("iterations", int(m.iterations)), ("residual", float(m.residual))]
+    converged = bool(getattr(m, "converged", True))
+    raw += [("iterations", int(m.iterations)), ("residual", float(m.residual)),
+            ("converged", int(converged))]
     values, bad = [], []
     for key, val in raw:
         if isinstance(val, int) or math.isfinite(val):
@@ -177,6 +184,10 @@ def muscle_report(m, shortening: float, lengthening: float, volume=None) -> Musc
                f"range (<= {hi:.3f})")
     else:
         level, msg = OK, f"{ratio:.3f} x rest length"
+    if not converged and level != ERROR:
+        level = WARN
+        msg = (f"did not converge (residual {float(m.residual):.3g} after "
+               f"{int(m.iterations)} iterations); {msg}")
     return MuscleReport(m.name, level, msg, values, ratio)
 
 

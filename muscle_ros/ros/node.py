@@ -96,6 +96,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from ..io.scene_file import load_scene_file, load_scene_text
 from ..model import SceneError
+from ..model.options import JOINT_LIMIT_POLICIES, TIME_STEP_RANGE
 from ..model.spec import SOLVER_MODES
 from ..scene import Scene, bundled_scene_path
 from . import diagnostics as diag
@@ -207,6 +208,9 @@ class NodeStats:
     time_resets: int = 0         # time went backwards
     bad_results: int = 0         # updates whose result was not finite (not published)
     errors: int = 0              # exceptions caught in an update
+    not_converged: int = 0       # updates in which some muscle did not converge
+    clamped: int = 0             # messages with a joint clamped to its limits
+    steps_clamped: int = 0       # dynamic updates whose gap was clamped to max_steps
     mesh_updates: int = 0        # scene.update calls that asked for meshes
     line_updates: int = 0        # scene.update calls without meshes
     marker_batches: int = 0      # times the markers (all muscles) were published
@@ -264,8 +268,10 @@ PARAMETERS = {
                                    frange=(0.0, 1.0))),
     "max_iterations": (0, _descriptor("Newton iterations per posture (per step when dynamic); "
                                       "0: the scene's.", irange=(0, 10000))),
-    "time_step": (0.0, _descriptor("Internal step of the dynamic mode (s); 0: the scene's.",
-                                   frange=(0.0, 1.0))),
+    "time_step": (0.0, _descriptor(
+        f"Internal step of the dynamic mode (s), {TIME_STEP_RANGE[0]:g} .. "
+        f"{TIME_STEP_RANGE[1]:g}; 0: the scene's.", frange=(0.0, TIME_STEP_RANGE[1]),
+        constraints=f"0 or within [{TIME_STEP_RANGE[0]:g}, {TIME_STEP_RANGE[1]:g}]")),
     "max_gap": (0.0, _descriptor("Longest time gap integrated in dynamic mode (s); "
                                  "0: the scene's.", frange=(0.0, 60.0))),
     "max_marker_rate": (0.0, _descriptor(
@@ -279,6 +285,10 @@ PARAMETERS = {
         "Radial scaling rule of the meshes: 'volume' (1/sqrt(e), keeps volume), "
         "'paper' (sqrt(e)), 'exact' (volume rule plus an exact-volume factor).",
         constraints="one of " + ", ".join(VOLUME_RULES))),
+    "joint_limits": ("clamp", _descriptor(
+        "Joint values outside a joint's limits: 'clamp' (to the nearest limit, counted and "
+        "warned about) or 'free' (used as given). Continuous joints and open limits are "
+        "never clamped.", constraints="one of " + ", ".join(JOINT_LIMIT_POLICIES))),
     "diagnostics_rate": (1.0, _descriptor("Rate of the /diagnostics aggregate (Hz); 0: off.",
                                           frange=(0.0, 100.0))),
 }
@@ -286,7 +296,7 @@ _RELOAD_KEYS = ("scene_file", "scene_yaml", "muscles")
 #: Parameters that are core options (``scene.set_options``); the solver ones take
 #: the scene file's value at 0 / "".
 _SOLVER_KEYS = ("mode", "tolerance", "max_iterations", "time_step", "max_gap")
-_OPTION_KEYS = _SOLVER_KEYS + ("volume_rule", "strain_colors")
+_OPTION_KEYS = _SOLVER_KEYS + ("volume_rule", "strain_colors", "joint_limits")
 #: Parameters that change what the markers look like.
 _MARKER_KEYS = ("frame_id", "color", "strain_colors", "volume_rule")
 
@@ -308,6 +318,7 @@ def _options(cfg: dict, solver) -> dict:
     out = {k: cfg[k] or getattr(solver, k) for k in _SOLVER_KEYS}
     out["volume_rule"] = cfg["volume_rule"]
     out["strain_colors"] = bool(cfg["strain_colors"])
+    out["joint_limits"] = cfg["joint_limits"]
     return out
 
 
@@ -341,7 +352,7 @@ class MuscleNode(Node):
         self._last_t: float | None = None
         self._last_input_mono = -math.inf
         self._reports: list = []
-        self._agg_prev = (time.monotonic(), 0, 0)
+        self._agg_prev = (time.monotonic(), 0, 0, 0)
 
         reliable = QoSProfile(depth=MARKER_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                               history=HistoryPolicy.KEEP_LAST)
@@ -531,6 +542,7 @@ class MuscleNode(Node):
         if result is None:
             return
         self._last_stamp, self._last_t = stamp, t
+        self._flag(result)
         if result.recomputed:
             st.recomputed += 1
             self._markers_current = False
@@ -538,6 +550,38 @@ class MuscleNode(Node):
         if want and not self._markers_current:
             self._publish_markers(result, stamp)
             self._gate.mark(t)
+
+    def _flag(self, result) -> None:
+        """Count and warn (throttled) about what an update had to flag: muscles that
+        did not converge, joints clamped to their limits, a gap clamped to the cap
+        on internal steps."""
+        st, log = self.stats, self.get_logger()
+        if not result.converged:
+            st.not_converged += 1
+            if self._throttle.ready("not_converged"):
+                st.warned("not_converged")
+                names = [m.name for m in result if not m.converged]
+                opt = self._m.scene.options
+                log.warning(f"{len(names)} muscle(s) did not converge: {names[:5]} (worst "
+                            f"residual {result.residual:.3g} > tolerance {opt.tolerance:g} "
+                            f"after {result.iterations} iterations; max_iterations "
+                            f"{opt.max_iterations}); published flagged",
+                            throttle_duration_sec=THROTTLE_SEC)
+        if result.clamped_joints:
+            st.clamped += 1
+            if self._throttle.ready("clamped"):
+                st.warned("clamped")
+                log.warning(f"joint value(s) outside the limits clamped: "
+                            f"{list(result.clamped_joints)[:5]} (joint_limits: clamp)",
+                            throttle_duration_sec=THROTTLE_SEC)
+        if result.steps_clamped:
+            st.steps_clamped += 1
+            if self._throttle.ready("steps_clamped"):
+                st.warned("steps_clamped")
+                opt = self._m.scene.options
+                log.warning(f"a time gap needed more than max_steps ({opt.max_steps}) internal "
+                            f"steps of {opt.time_step:g} s: clamped",
+                            throttle_duration_sec=THROTTLE_SEC)
 
     def _marker_subscribers(self) -> int:
         return self._marker_pub.get_subscription_count() + self._array_pub.get_subscription_count()
@@ -634,13 +678,16 @@ class MuscleNode(Node):
         with self._lock:
             st, name, m = self.stats, self.get_name(), self._m
             now_mono = time.monotonic()
-            t0, updates0, bad0 = self._agg_prev
+            t0, updates0, bad0, unconv0 = self._agg_prev
             dt = now_mono - t0
             bad = st.dropped + st.non_finite + st.bad_results + st.errors
-            self._agg_prev = (now_mono, st.updates, bad)
+            self._agg_prev = (now_mono, st.updates, bad, st.not_converged)
             rate = (st.updates - updates0) / dt if dt > 0 else 0.0
             if bad > bad0:
                 level, msg = diag.WARN, f"{bad - bad0} bad input message(s) since the last report"
+            elif st.not_converged > unconv0:
+                level, msg = diag.WARN, (f"{st.not_converged - unconv0} update(s) did not "
+                                         "converge since the last report")
             elif st.updates == 0:
                 level, msg = diag.OK, "waiting for joint_states"
             else:
@@ -650,6 +697,9 @@ class MuscleNode(Node):
                       ("updates", diag.fmt(st.updates)), ("recomputed", diag.fmt(st.recomputed)),
                       ("dropped", diag.fmt(st.dropped)), ("non_finite", diag.fmt(st.non_finite)),
                       ("time_resets", diag.fmt(st.time_resets)),
+                      ("not_converged", diag.fmt(st.not_converged)),
+                      ("clamped", diag.fmt(st.clamped)),
+                      ("steps_clamped", diag.fmt(st.steps_clamped)),
                       ("marker_batches", diag.fmt(st.marker_batches)),
                       ("mesh_updates", diag.fmt(st.mesh_updates)),
                       ("marker_subscribers", diag.fmt(self._marker_subscribers()))]
