@@ -216,3 +216,57 @@ def test_a_long_random_stream_of_times_never_raises_nor_exceeds_the_cap():
             clamped += 1
             assert r.steps == 200
     assert clamped > 0                               # the stream did ask for more than the cap
+
+
+# -- convergence over the internal steps ----------------------------------------------
+_EVERY_STEP = r'''
+import json, sys
+from muscle_ros.model import kernels
+import muscle_ros
+from muscle_ros.scene import bundled_scene_path
+
+worst = []
+_minimise = kernels.minimise
+def recording(*args):                   # the pure-Python kernels look minimise up here
+    x, it, r = _minimise(*args)
+    worst.append(float(r.max()) if len(r) else 0.0)
+    return x, it, r
+kernels.minimise = recording
+
+names = ["shoulder_flexion", "shoulder_abduction", "shoulder_rotation", "elbow_flexion",
+         "forearm_pronation"]
+postures = [[1.589, 2.783, 0.595, 0.511, 0.943], [1.021, 2.817, 1.222, 0.229, 0.588]]
+scene = muscle_ros.Scene.from_file(bundled_scene_path())
+scene.set_options(mode="dynamic")
+out = []
+for i, q in enumerate(postures):         # a jump of 200 mm of wrist travel at 30 Hz
+    worst.clear()
+    r = scene.update(dict(zip(names, q)), t=i / 30.0, meshes=False)
+    out.append({"steps": list(worst), "converged": bool(r.converged), "residual": r.residual})
+print(json.dumps({"tolerance": scene.options.tolerance, "updates": out}))
+'''
+
+
+@pytest.mark.xfail(strict=True, reason="kernels.line_update keeps the residual of the last "
+                   "internal step only (res[k] = r[k] per step); the worst over the steps "
+                   "needs res[k] = max(res[k], r[k]) there")
+def test_dynamic_converged_reflects_every_internal_step():
+    """An update whose earlier internal step stopped above the tolerance must not be
+    reported converged. Runs the pure-Python kernels in a child process, where the
+    Newton solve can be wrapped to see every step's residual."""
+    import json
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ, MUSCLE_ROS_NO_NUMBA="1")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
+    proc = subprocess.run([sys.executable, "-c", _EVERY_STEP], env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout.splitlines()[-1])
+    tol = report["tolerance"]
+    hard = [u for u in report["updates"] if any(s > tol for s in u["steps"][:-1])]
+    assert hard, "no update had an unconverged earlier step: the case tests nothing"
+    for u in hard:
+        assert not u["converged"] and u["residual"] >= max(u["steps"])
