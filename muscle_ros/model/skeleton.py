@@ -185,10 +185,7 @@ class Skeleton:
         of :attr:`input_joints`. Continuous joints and open (+-inf) limits are never
         clamped; prismatic limits are in metres, revolute ones in radians.
         """
-        lo, hi = self.input_lower, self.input_upper
-        below, above = q < lo, q > hi
-        if not (below.any() or above.any()):
+        out = np.minimum(np.maximum(q, self.input_lower), self.input_upper)
+        if out.tobytes() == q.tobytes():             # the common case, in about a microsecond
             return q, []
-        out = np.minimum(np.maximum(q, lo), hi)
-        names = [self.input_joints[i] for i in np.flatnonzero(below | above)]
-        return out, names
+        return out, [self.input_joints[i] for i in np.flatnonzero(out != q)]
