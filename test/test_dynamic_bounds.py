@@ -247,9 +247,6 @@ print(json.dumps({"tolerance": scene.options.tolerance, "updates": out}))
 '''
 
 
-@pytest.mark.xfail(strict=True, reason="kernels.line_update keeps the residual of the last "
-                   "internal step only (res[k] = r[k] per step); the worst over the steps "
-                   "needs res[k] = max(res[k], r[k]) there")
 def test_dynamic_converged_reflects_every_internal_step():
     """An update whose earlier internal step stopped above the tolerance must not be
     reported converged. Runs the pure-Python kernels in a child process, where the
