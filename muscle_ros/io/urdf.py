@@ -33,6 +33,12 @@ from ..model.spec import JOINT_TYPES, JointSpec, SkeletonSpec
 
 __all__ = ["UrdfError", "skeleton_from_urdf"]
 
+#: Largest coordinate (m) of a joint origin, and largest rpy angle (rad).
+MAX_COORDINATE = 1.0e3
+MAX_ANGLE = 1.0e3
+#: Smallest length of an axis before normalisation.
+MIN_AXIS_NORM = 1.0e-9
+
 #: URDF joint types that exist but have more than one degree of freedom.
 UNSUPPORTED_JOINT_TYPES = ("floating", "planar")
 
@@ -74,6 +80,7 @@ class _Document:
     def __init__(self, text: str | bytes, source: str | None):
         self.source = source
         self.lines: dict[ET.Element, int] = {}
+        self.link_set: set[str] = set()
         self.root = self._parse(text)
 
     # -- errors -------------------------------------------------------------
@@ -152,11 +159,16 @@ class _Document:
         if not _NUMBER.match(raw.strip()):
             raise self.error(f"{what}: <{element.tag} {attr}={_quote(raw)}> expected a number, "
                              f"found {_quote(raw)}{_xacro_hint(raw)}", element)
-        return float(raw)
+        value = float(raw)
+        if not math.isfinite(value):
+            raise self.error(f"{what}: <{element.tag} {attr}={_quote(raw)}> expected a finite "
+                             "number, found one beyond the range of a double", element)
+        return value
 
     def numbers(self, element: ET.Element, attr: str, what: str, n: int,
-                default) -> np.ndarray:
-        """A list of ``n`` space-separated finite numbers, ``default`` if absent."""
+                default, bound: float = math.inf, unit: str = "") -> np.ndarray:
+        """A list of ``n`` space-separated finite numbers within ``±bound``, ``default``
+        if absent."""
         raw = element.get(attr)
         if raw is None:
             return np.array(default, dtype=float)
@@ -168,7 +180,13 @@ class _Document:
                                  f"not a number{_xacro_hint(raw)}", element)
         if len(parts) != n:
             raise self.error(f"{where} expected {n} numbers, found {len(parts)}", element)
-        return np.array([float(p) for p in parts], dtype=float)
+        values = np.array([float(p) for p in parts], dtype=float)
+        if not np.isfinite(values).all():
+            raise self.error(f"{where} expected finite numbers, found one beyond the range of "
+                             "a double", element)
+        if np.abs(values).max() > bound:
+            raise self.error(f"{where} expected numbers within ±{bound:g}{unit}", element)
+        return values
 
 
 def _quote(value: str) -> str:
@@ -207,7 +225,7 @@ def _link_ref(doc: _Document, joint: ET.Element, tag: str, what: str, links) -> 
     link = el.get("link")
     if link is None:
         raise doc.error(f"{what}: <{tag}> missing attribute 'link'", el)
-    if link not in links:
+    if link not in doc.link_set:
         raise doc.error(f"{what}: <{tag} link={_quote(link)}> names an unknown link"
                         f"{suggest(link, links)}", el)
     return link
@@ -236,18 +254,19 @@ def _read_joint(doc: _Document, el: ET.Element, index: int, links) -> JointSpec:
     xyz, rpy = np.zeros(3), np.zeros(3)
     origin = doc.single(el, "origin", what)
     if origin is not None:
-        xyz = doc.numbers(origin, "xyz", what, 3, (0.0, 0.0, 0.0))
-        rpy = doc.numbers(origin, "rpy", what, 3, (0.0, 0.0, 0.0))
+        xyz = doc.numbers(origin, "xyz", what, 3, (0.0, 0.0, 0.0), MAX_COORDINATE, " m")
+        rpy = doc.numbers(origin, "rpy", what, 3, (0.0, 0.0, 0.0), MAX_ANGLE, " rad")
 
     axis = np.array([1.0, 0.0, 0.0])
     if jtype != "fixed":  # URDF: a fixed joint has no axis (any <axis> is ignored)
         axis_el = doc.single(el, "axis", what)
         if axis_el is not None:
             axis = doc.numbers(axis_el, "xyz", what, 3, (1.0, 0.0, 0.0))
-            norm = float(np.linalg.norm(axis))
-            if norm < 1e-12:
+            norm = math.hypot(*axis)
+            if not norm >= MIN_AXIS_NORM:
                 raise doc.error(f"{what}: <axis xyz={_quote(axis_el.get('xyz', ''))}> is a zero "
-                                "vector; expected a non-zero direction", axis_el)
+                                f"vector (length {norm:g} < {MIN_AXIS_NORM:g}); expected a "
+                                "non-zero direction", axis_el)
             axis = axis / norm
 
     lower, upper = -math.inf, math.inf
@@ -290,11 +309,13 @@ def _check_tree(doc: _Document, joints: list[JointSpec], elements, links: list[s
     done: set[str] = set()                      # links known to lead to a root
     for start in links:
         path: list[str] = []                    # links walked from start towards the root
+        on_path: set[str] = set()
         cur = start
         while cur in parent_joint and cur not in done:
-            if cur in path:
+            if cur in on_path:
                 _raise_cycle(doc, joints, elements, parent_joint, path[path.index(cur):])
             path.append(cur)
+            on_path.add(cur)
             cur = joints[parent_joint[cur]].parent
         done.update(path)
     roots = [b for b in links if b not in parent_joint]
@@ -320,7 +341,7 @@ def _raise_cycle(doc, joints, elements, parent_joint, loop: list[str]):
 
 def _check_mimics(doc: _Document, joints: list[JointSpec], elements) -> None:
     """Every ``<mimic joint>`` names another joint of the document."""
-    names = [j.name for j in joints]
+    names = {j.name for j in joints}
     for j, el in zip(joints, elements):
         if j.mimic is None:
             continue
@@ -330,7 +351,7 @@ def _check_mimics(doc: _Document, joints: list[JointSpec], elements) -> None:
                             "itself", mel)
         if j.mimic not in names:
             raise doc.error(f"joint '{j.name}': <mimic joint={_quote(j.mimic)}> names an unknown "
-                            f"joint{suggest(j.mimic, names)}", mel)
+                            f"joint{suggest(j.mimic, [k.name for k in joints])}", mel)
 
 
 def skeleton_from_urdf(text: str, source: str | None = None) -> SkeletonSpec:
@@ -353,6 +374,7 @@ def skeleton_from_urdf(text: str, source: str | None = None) -> SkeletonSpec:
             raise doc.error(f"<{el.tag}> is a xacro macro element: this is an unexpanded xacro "
                             "file; run `xacro file.urdf.xacro > file.urdf` first", el)
     links = _read_links(doc, robot, rname)
+    doc.link_set = set(links)
     elements = robot.findall("joint")  # direct children only: <transmission> has <joint> too
     joints: list[JointSpec] = []
     first_line: dict[str, int | None] = {}
