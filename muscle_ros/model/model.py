@@ -152,8 +152,20 @@ def _freeze(*arrays):
 def compile_model(spec, muscles=None) -> Model:
     """Compile a scene spec (optionally only the named ``muscles``) into a :class:`Model`:
     the skeleton pruned to what moves a muscle or field, the lines, their rest
-    relaxation, and the frame and mesh bindings to the rest line."""
+    relaxation, and the frame and mesh bindings to the rest line. A spec that cannot
+    be compiled raises :class:`SceneError`, whatever went wrong inside."""
     spec = select_muscles(spec, muscles)
+    try:
+        return _compile_model(spec)
+    except SceneError:
+        raise
+    except Exception as exc:  # noqa: BLE001 -- a spec the core cannot compile is a scene problem
+        raise SceneError([Problem("", f"cannot compile the scene: {type(exc).__name__}: "
+                                  f"{str(exc)[:300]}", "value")],
+                         getattr(spec, "source", None)) from exc
+
+
+def _compile_model(spec) -> Model:
     used = {b for m in spec.muscles for n in m.nodes for b in n.bones}
     used |= {f.bone for f in spec.fields}
     skeleton = Skeleton(spec.skeleton, keep_bones=used)
