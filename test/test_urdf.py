@@ -746,3 +746,47 @@ def test_scene_urdf_file_error_names_the_file_and_line(tmp_path):
     assert problem.path == "skeleton.urdf_file"
     assert problem.message.startswith("invalid URDF: bad.urdf:")
     assert "joint 'hand_mount': joint type 'floating' is not supported" in problem.message
+
+
+# ----------------------------------------------------------------------------
+# Numbers the core cannot use, and a long chain (the tree check is linear)
+# ----------------------------------------------------------------------------
+def _two_links(joint_body: str) -> str:
+    return _robot('<link name="a"/><link name="b"/>'
+                  f'<joint name="j" type="continuous"><parent link="a"/><child link="b"/>'
+                  f'{joint_body}</joint>')
+
+
+@pytest.mark.parametrize("body, fragment", [
+    ('<origin xyz="1e400 0 0"/>', "expected finite numbers, found one beyond the range of a double"),
+    ('<origin xyz="' + "9" * 400 + ' 0 0"/>', "expected finite numbers"),
+    ('<origin xyz="1e15 0 0"/>', "expected numbers within ±1000 m"),
+    ('<origin rpy="0 0 1e300"/>', "expected numbers within ±1000 rad"),
+    ('<axis xyz="-1e-320 0 0"/>', "is a zero vector (length 9.99989e-321 < 1e-09)"),
+    ('<axis xyz="1e-10 0 0"/>', "is a zero vector (length 1e-10 < 1e-09)"),
+], ids=["inf", "400-digits", "far", "rpy", "subnormal-axis", "tiny-axis"])
+def test_numbers_the_core_cannot_use_are_refused(body, fragment):
+    with pytest.raises(UrdfError) as info:
+        skeleton_from_urdf(_two_links(body))
+    assert fragment in str(info.value), str(info.value)
+    assert "joint 'j'" in str(info.value)
+
+
+def test_a_limit_beyond_a_double_is_refused():
+    text = _robot('<link name="a"/><link name="b"/><joint name="j" type="revolute">'
+                  '<parent link="a"/><child link="b"/><limit lower="-1e999" upper="1"/></joint>')
+    with pytest.raises(UrdfError, match="expected a finite number"):
+        skeleton_from_urdf(text)
+
+
+def test_a_long_chain_written_leaf_first_reads():
+    """Links written from the leaf to the root: the first walk to the root crosses the
+    whole chain (it keeps a set of the links on its way; this test checks the result,
+    not the cost)."""
+    n = 20_000
+    links = "".join(f'<link name="l{i}"/>' for i in reversed(range(n)))
+    joints = "".join(f'<joint name="j{i}" type="fixed"><parent link="l{i - 1}"/>'
+                     f'<child link="l{i}"/></joint>' for i in range(1, n))
+    spec = skeleton_from_urdf(_robot(links + joints))
+    assert len(spec.bones) == n and len(spec.joints) == n - 1
+    assert spec.bones[0] == f"l{n - 1}" and spec.joints[-1].child == f"l{n - 1}"
