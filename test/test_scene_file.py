@@ -654,9 +654,8 @@ def test_node_values_are_read():
     node = load_scene_text(text).muscles[0].nodes[1]
     assert node.bones == {"humerus": 0.5, "torso": 0.5}   # zero weights dropped, sum 1
     assert node.dynamic is False and node.anchor == 50.0
-    text = BICEPS.replace("bone: torso}", "bone: torso, dynamic: true}")
-    end = load_scene_text(scene(SKELETON, muscles(text, BRACHIALIS))).muscles[0].nodes[0]
-    assert end.dynamic is True
+    inner = load_scene_text(scene(SKELETON, muscles(BICEPS, BRACHIALIS))).muscles[0].nodes[1]
+    assert inner.dynamic is True                  # inner nodes are dynamic by default
 
 
 # ----------------------------------------------------------------------------
@@ -877,10 +876,14 @@ def test_a_field_may_name_a_muscle_that_has_problems_of_its_own():
          "did you mean 'dynamic'?", "(expected one of: quasi_static, dynamic)", id="unknown-mode"),
     case(solver_scene("{mode: quasistatic}"), "solver.mode", "value", "did you mean 'quasi_static'?",
          id="unknown-mode-quasistatic"),
-    case(solver_scene("{time_step: 1.5}"), "solver.time_step", "value", "expected a number <= 1.0, found 1.5",
-         id="time-step-above-1"),
-    case(solver_scene("{time_step: 0}"), "solver.time_step", "value", "expected a number > 0, found 0",
-         id="zero-time-step"),
+    case(solver_scene("{time_step: 1.5}"), "solver.time_step", "value",
+         "expected a time step in [1e-05, 0.1] s, found 1.5", id="time-step-above-range"),
+    case(solver_scene("{time_step: 0}"), "solver.time_step", "value",
+         "expected a time step in [1e-05, 0.1] s, found 0", id="zero-time-step"),
+    case(solver_scene("{time_step: 1.0e-300}"), "solver.time_step", "value",
+         "expected a time step in [1e-05, 0.1] s, found 1e-300", id="tiny-time-step"),
+    case(solver_scene("{time_step: 1.0e-7}"), "solver.time_step", "value",
+         "expected a time step in [1e-05, 0.1] s, found 1e-07", id="time-step-below-range"),
     case(solver_scene("{tolerance: 0.0}"), "solver.tolerance", "value", "expected a number > 0, found 0.0",
          id="zero-tolerance"),
     case(solver_scene("{tolerance: 1e-6}"), "solver.tolerance", "type", "expected a number",
@@ -908,9 +911,11 @@ def test_solver_problems(text, path, kind, words, total):
 
 def test_solver_values_are_read():
     s = load_scene_text(solver_scene("{mode: dynamic, tolerance: 1.0e-8, max_iterations: 100, "
-                                     "time_step: 1, max_gap: 0.05, gravity: [0, 0, -9.81]}")).solver
+                                     "time_step: 0.1, max_gap: 0.05, gravity: [0, 0, -9.81]}")).solver
     assert (s.mode, s.tolerance, s.max_iterations, s.time_step, s.max_gap) == (
-        "dynamic", 1.0e-8, 100, 1.0, 0.05)
+        "dynamic", 1.0e-8, 100, 0.1, 0.05)
+    for text, step in (("1.0e-5", 1.0e-5), ("0.002", 0.002), ("0.1", 0.1)):   # ends included
+        assert load_scene_text(solver_scene(f"{{time_step: {text}}}")).solver.time_step == step
     assert isinstance(s.max_iterations, int)
     np.testing.assert_allclose(s.gravity, [0, 0, -9.81])
     assert load_scene_text(solver_scene("{gravity: null}")).solver.gravity is None
@@ -1182,3 +1187,238 @@ def test_the_yaml_number_hint_fits_the_text():
     p = expect(solver_scene("{tolerance: 1e-6}"), "solver.tolerance", "type", "(YAML reads this as text")
     assert "with a sign" not in p.message         # 1e-6 already has one
     assert "1.0e-6" in p.message or "decimal point" in p.message
+
+
+# ----------------------------------------------------------------------------
+# Hostile documents: each gives a SceneError at its document path, with a short
+# message (the causes found by mutating the bundled scene; test_scene_fuzz.py
+# generates more of them)
+# ----------------------------------------------------------------------------
+M0N0 = "muscles[0].nodes[0]"
+
+
+def bomb(levels: int, fan: int = 9) -> str:
+    """One flow node that aliases expand to ``fan ** (levels + 1)`` scalars."""
+    node = "&a0 [" + ", ".join(["lol"] * fan) + "]"
+    for i in range(1, levels + 1):
+        node = f"&a{i} [" + ", ".join([node] + [f"*a{i - 1}"] * (fan - 1)) + "]"
+    return node
+
+
+def test_a_400_digit_integer_is_not_a_finite_number():
+    text = scene().replace("[0.0, -0.2, 0.40]", "[1" + "0" * 400 + ", -0.2, 0.40]", 1)
+    expect(text, f"{M0N0}.position[0]", "value", "expected a finite number",
+           "<an integer of 401 digits>")
+
+
+def test_an_integer_python_cannot_build_is_a_syntax_problem_at_its_line():
+    text = scene().replace("[0.0, -0.2, 0.40]", "[1" + "0" * 5000 + ", -0.2, 0.40]", 1)
+    (p,) = problems_of(text)
+    assert p.kind == "syntax" and re.fullmatch(r"line \d+, column \d+", p.path), p
+    assert "cannot read this value" in p.message and len(p.message) < 200
+
+
+@pytest.mark.parametrize("where, text, path", [
+    ("top", "? [a, b]\n: 1\n" + scene(), "(top level)"),
+    ("muscle", scene().replace("  - name: biceps\n", "  - name: biceps\n    ? {a: 1}\n    : 1\n", 1),
+     "muscles[0]"),
+], ids=["top", "muscle"])
+def test_a_mapping_key_that_is_a_list_or_mapping_is_refused_at_its_path(where, text, path):
+    (p,) = problems_of(text)
+    assert (p.path, p.kind) == (path, "type"), p
+    assert "a mapping key must be a name or a number, found a" in p.message
+
+
+def test_nesting_1000_deep_is_refused_at_its_path():
+    (p,) = problems_of("frame_id: " + "[" * 1000 + "]" * 1000 + "\n" + scene())
+    assert p.kind == "structure" and p.path.startswith("frame_id[0][0]"), p
+    assert "nested deeper than 32 levels" in p.message
+
+
+@pytest.mark.parametrize("key, text", [
+    ("frame_id", None),
+    ("skeleton.bones", SKELETON.replace("[torso, humerus, forearm]", "BOMB")),
+    ("solver.mode", "solver: {mode: BOMB}\n"),
+    ("fields[0].muscles", "fields:\n  - {name: f, shape: ellipsoid, effect: repel, bone: torso, "
+                          "centre: [0, 0, 0], radii: [1, 1, 1], muscles: BOMB}\n"),
+])
+def test_an_alias_bomb_is_refused_at_its_path_with_a_short_message(key, text):
+    big = bomb(9)                                           # 9**10 values in 600 bytes
+    if key == "frame_id":
+        doc = f"frame_id: {big}\n" + scene()
+    elif key == "skeleton.bones":
+        doc = scene(text.replace("BOMB", big))
+    else:
+        doc = scene(SKELETON, MUSCLES, text.replace("BOMB", big))
+    with pytest.raises(SceneError) as info:
+        load_scene_text(doc)
+    (p,) = info.value.problems
+    assert p.kind == "structure" and p.path.startswith(key), p
+    assert "aliases expand the document to more than 100000 values" in p.message
+    assert len(str(info.value)) < 500
+
+
+@pytest.mark.parametrize("key, text, path", [
+    ("skeleton.bones", None, "skeleton.bones[0]"),
+    ("solver.mode", "solver: {mode: BOMB}\n", "solver.mode"),
+    ("fields[0].muscles", "fields:\n  - {name: f, shape: ellipsoid, effect: repel, bone: torso, "
+                          "centre: [0, 0, 0], radii: [1, 1, 1], muscles: BOMB}\n",
+     "fields[0].muscles[0]"),
+])
+def test_a_value_aliases_make_large_is_shown_in_a_few_characters(key, text, path):
+    """Below the alias limit (9**5 values) the document is read, and each problem
+    shows at most 60 characters of what it found."""
+    small = bomb(4)
+    doc = scene(SKELETON.replace("[torso, humerus, forearm]", small)) if text is None else \
+        scene(SKELETON, MUSCLES, text.replace("BOMB", small))
+    probs = problems_of(doc)
+    hits = [p for p in probs if p.path == path]
+    assert hits and "found list [[[" in hits[0].message, listing(probs)
+    assert max(len(p.message) for p in probs) < 200
+
+
+def test_a_value_that_contains_itself_is_refused():
+    (p,) = problems_of("frame_id: &x [1, *x]\n" + scene())
+    assert (p.path, p.kind) == ("frame_id[1]", "structure"), p
+    assert "inside the collection &x it names" in p.message
+
+
+def test_plain_aliases_still_work():
+    text = scene().replace("{position: [0.0, -0.2, 0.40], bone: torso}",
+                           "&origin {position: [0.0, -0.2, 0.40], bone: torso}")
+    text += "fields:\n  - {name: f, shape: ellipsoid, effect: repel, bone: torso, centre: [0, 0, 0]," \
+            " radii: &r [0.01, 0.01, 0.01]}\n  - {name: g, shape: metaball, effect: repel," \
+            " bone: torso, centre: [0, 0, 0], radii: *r}\n"
+    spec = load_scene_text(text)
+    np.testing.assert_array_equal(spec.fields[0].radii, spec.fields[1].radii)
+
+
+def test_a_non_utf8_urdf_file_is_a_problem_at_urdf_file(tmp_path):
+    (tmp_path / "r.urdf").write_bytes(b"<!-- caf\xe9 -->\n" + MINI_URDF.encode())
+    text = scene("skeleton:\n  urdf_file: r.urdf\n")
+    p = expect(text, "skeleton.urdf_file", "file", "cannot read 'r.urdf': not UTF-8 text",
+               base_dir=str(tmp_path), total=None)
+    assert "byte" in p.message
+
+
+def test_an_end_node_cannot_be_dynamic():
+    for i, node in ((0, "{position: [0.0, -0.2, 0.40], bone: torso}"),
+                    (3, "{position: [0.0, -0.2, -0.05], bone: forearm}")):
+        text = scene(SKELETON, muscles(BICEPS.replace(node, node[:-1] + ", dynamic: true}"),
+                                       BRACHIALIS))
+        expect(text, f"muscles[0].nodes[{i}].dynamic", "value", "an end node",
+               "cannot be dynamic")
+
+
+@pytest.mark.parametrize("text, path, words", [
+    (node_scene("{position: [1.0e+15, -0.2, 0.2], bone: humerus}"), f"{N1}.position[0]",
+     "expected a number within ±1000 m, found 1e+15"),
+    (joint_scene(SHOULDER, elbow(origin="{xyz: [0, 0, -1.0e+4]}")), f"{J1}.origin.xyz[2]",
+     "expected a number within ±1000 m, found -10000"),
+    (joint_scene(SHOULDER, elbow(origin="{rpy: [0, 0, 1.0e+300]}")), f"{J1}.origin.rpy[2]",
+     "within ±1000 rad"),
+    (field_scene(ELLIPSOID.replace("centre: [0, 0, 0.3]", "centre: [0, 0, 2.0e+3]")),
+     "fields[0].centre[2]", "within ±1000 m"),
+    (field_scene(ELLIPSOID.replace("radii: [0.1, 0.08, 0.2]", "radii: [0.1, 0.08, 1.0e+9]")),
+     "fields[0].radii[2]", "within ±1000 m"),
+    (solver_scene("{gravity: [0, 0, -1.0e+5]}"), "solver.gravity[2]", "within ±1000 m/s^2"),
+], ids=["node", "joint-origin", "joint-rpy", "field-centre", "field-radii", "gravity"])
+def test_coordinates_are_bounded(text, path, words):
+    expect(text, path, "value", words)
+
+
+@pytest.mark.parametrize("axis", ["[-1.0e-320, 0, 0]", "[1.0e-10, 0, 0]", "[0, 1.0e-200, 1.0e-200]"])
+def test_an_axis_too_short_to_normalise_is_refused(axis):
+    expect(joint_scene(SHOULDER, elbow(axis=axis)), f"{J1}.axis", "value",
+           "expected a direction of length >= 1e-09")
+
+
+def test_a_short_axis_above_the_limit_is_normalised():
+    spec = load_scene_text(joint_scene(SHOULDER, elbow(axis="[0, 3.0e-9, 4.0e-9]")))
+    np.testing.assert_allclose(spec.skeleton.joints[1].axis, [0, 0.6, 0.8])
+
+
+def test_a_muscle_named_twice_in_a_field_is_refused():
+    f = ELLIPSOID[:-1] + ", muscles: [biceps, brachialis, biceps]}"
+    expect(field_scene(f), "fields[0].muscles[2]", "duplicate", "duplicate muscle 'biceps'",
+           "already fields[0].muscles[0]")
+
+
+def test_huge_bone_weights_are_normalised_without_overflow():
+    text = node_scene("{position: [0, -0.2, 0.2], bones: {humerus: 1.0e+308, forearm: 1.0e+308}}")
+    node = load_scene_text(text).muscles[0].nodes[1]
+    assert node.bones == {"humerus": 0.5, "forearm": 0.5}
+    text = node_scene("{position: [0, -0.2, 0.2], bones: {humerus: 1.0e+308, forearm: 1.0e-320}}")
+    assert load_scene_text(text).muscles[0].nodes[1].bones == {"humerus": 1.0}
+
+
+def test_a_bone_weight_key_that_is_a_number_names_the_bone_by_its_text():
+    text = scene().replace("forearm", "'7'").replace("{humerus: 1, '7': 3}", "{humerus: 1, 7: 3}")
+    assert "{humerus: 1, 7: 3}" in text
+    spec = load_scene_text(text)
+    assert spec.muscles[0].nodes[2].bones == {"humerus": 0.25, "7": 0.75}
+    from muscle_ros.model.scene import Scene
+    assert np.isfinite(Scene(spec).update({}, t=0.0)["biceps"].length)
+
+
+def test_a_generated_mesh_is_bounded_in_size():
+    expect(muscle_scene("mesh: {rings: 4096, sides: 4096}\n"), MESH, "value",
+           "expected rings x sides <= 262144 vertices, found 4096 x 4096")
+
+
+@pytest.mark.parametrize("ext, data, words", [
+    (".stl", b"\x00" * 84 + b"\x01" * 17, "not a valid STL file: as binary STL its header declares 0 "
+     "triangles, which take 84 bytes, but the file has 101"),
+    (".stl", b"garbage", "not a valid STL file: 7 bytes is shorter than a binary STL header"),
+    (".stl", b"solid x\n facet \xff\n", "not a valid ASCII STL file: byte 15 is not ASCII"),
+    (".obj", b"v 0 0 0\nv 1 0 \xe9\n", "not a valid OBJ file: not UTF-8 text"),
+    (".obj", b"v 0 0 0\nf 1 2 3\n", "cannot read it"),
+    (".ply", b"not a ply\n", "not a valid PLY file: it must start with the line 'ply'"),
+    (".obj", b"", "the file is empty"),
+], ids=["stl-size", "stl-short", "stl-ascii", "obj-latin1", "obj-bad-index", "ply-header", "empty"])
+def test_a_broken_mesh_file_is_a_problem_at_mesh_file_with_a_reason(tmp_path, ext, data, words):
+    (tmp_path / f"m{ext}").write_bytes(data)
+    p = expect(muscle_scene(f"mesh: {{file: m{ext}}}\n"), f"{MESH}.file", "file",
+               f"cannot use mesh file 'm{ext}': ", base_dir=str(tmp_path))
+    assert words in p.message or (words == "cannot read it" and (
+        "no triangles" in p.message or "out of range" in p.message)), p.message
+    assert "charset" not in p.message
+
+
+def test_a_mesh_file_far_from_the_scene_is_refused(tmp_path):
+    save_mesh(tmp_path / "far.obj", TETRA_V + [[0, 0, 0], [0, 0, 0], [0, 0, 0], [1e15, 0, 0]],
+              TETRA_T)
+    expect(muscle_scene("mesh: {file: far.obj}\n"), f"{MESH}.file", "file",
+           "a vertex coordinate is 1e+15 m; expected coordinates within ±1000 m",
+           base_dir=str(tmp_path))
+
+
+def test_compile_model_reports_what_it_cannot_compile_as_a_scene_error():
+    from dataclasses import replace
+
+    from muscle_ros.model.model import compile_model
+    spec = load_scene_text(scene())
+    node = replace(spec.muscles[0].nodes[1], bones={"no_such_bone": 1.0})
+    spec.muscles[0].nodes[1] = node                       # a spec built past the reader
+    with pytest.raises(SceneError) as info:
+        compile_model(spec)
+    (p,) = info.value.problems
+    assert p.message.startswith("cannot compile the scene: KeyError: "), p
+
+
+def test_a_long_key_or_name_is_shown_cut():
+    long = "x" * 100_000
+    probs = problems_of(f"{long}: 1\n" + scene())
+    assert max(len(str(p)) for p in probs) < 400
+    probs = problems_of(node_scene(f"{{position: [0, -0.2, 0.2], bone: {long}}}"))
+    assert max(len(str(p)) for p in probs) < 400
+
+
+def test_many_problems_are_all_listed_and_suggestions_stay_few():
+    n = 2000
+    nodes = "".join(f"      - {{position: [0.0, 0.0, {i}.0], bone: humeros}}\n" for i in range(n))
+    text = scene(SKELETON, "muscles:\n  - name: m\n    nodes:\n" + nodes)
+    probs = problems_of(text)
+    refs = [p for p in probs if p.kind == "reference"]
+    assert len(refs) == n
+    assert sum("did you mean 'humerus'?" in p.message for p in refs) == 50
