@@ -27,17 +27,22 @@ def _resolve_scene(path):
 
 def cmd_check(args) -> int:
     from .io.scene_file import load_scene_file
-    from .summary import scene_summary
+    from .summary import rest_update_problems, rest_update_summary, scene_summary
     try:
         path = _resolve_scene(args.scene)
         spec = load_scene_file(path)
+        problems, result, scene = rest_update_problems(spec)
     except FileNotFoundError as exc:
         print(f"muscle-ros check: {exc}", file=sys.stderr)
         return 1
     except SceneError as exc:
         print(exc, file=sys.stderr)
         return 1
+    if problems:
+        print(SceneError(problems, path), file=sys.stderr)
+        return 1
     print(scene_summary(spec, path))
+    print(rest_update_summary(scene, result))
     return 0
 
 
@@ -130,9 +135,11 @@ def main(argv=None) -> int:
         description="Real-time muscle deformation from a joint stream (ROS 2 Jazzy).")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("check", help="validate a scene file and print its summary",
-                       description="Validate a scene file; print a summary (exit 0) or "
-                                   "every problem with its document path (exit 1).")
+    p = sub.add_parser("check", help="validate and compile a scene file, update it at rest",
+                       description="Validate a scene file, open the files it references, "
+                                   "compile it and run one update at the rest posture; print "
+                                   "a summary (exit 0) or every problem with its document "
+                                   "path (exit 1).")
     _scene_arg(p)
     p.set_defaults(func=cmd_check)
 

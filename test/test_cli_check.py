@@ -188,6 +188,61 @@ def test_check_missing_file(tmp_path, capsys):
 
 
 # ----------------------------------------------------------------------------
+# (b2) check compiles the scene, opens its files and updates it at rest
+# ----------------------------------------------------------------------------
+def test_check_reports_the_update_at_rest(tmp_path, capsys):
+    path = tmp_path / "scene.yaml"
+    path.write_text(VALID, encoding="utf-8")
+    code, out, err = run_check(capsys, path)
+    assert code == 0, err
+    assert re.search(r"^update at rest: converged in \d+ iterations, largest residual \S+; "
+                     r"7 nodes, \d+ mesh vertices$", out.splitlines()[-1]), out
+
+
+def test_check_fails_on_a_scene_that_validates_but_does_not_update_at_rest(tmp_path, capsys):
+    """Every value is within its documented range, the file reads, and the scene
+    compiles, but its rest line cannot be relaxed (a near-rigid tendon pulling a belly of
+    no stiffness at full pretension): check exits 1 with the reason, no traceback."""
+    text = VALID.replace("segments: [{tendon: true}, {}, {tendon: true}]",
+                         "pretension: 1000.0\n    segments: [{tendon: true, stiffness: 1.0e+9}, "
+                         "{stiffness: 1.0e-300}, {tendon: true, stiffness: 1.0e+9}]")
+    assert text != VALID
+    path = tmp_path / "scene.yaml"
+    path.write_text(text, encoding="utf-8")
+    from muscle_ros.io.scene_file import load_scene_file
+    load_scene_file(path)                                    # it validates
+    code, out, err = run_check(capsys, path)
+    assert code == 1 and out == ""
+    assert err.splitlines()[0] == f"{path}: 1 problem(s) in scene"
+    assert "the update at the rest posture did not converge" in err
+    assert "Traceback" not in err
+
+
+def test_check_fails_on_a_dynamic_end_node_with_its_path(tmp_path, capsys):
+    """A dynamic end node used to pass check and fail when the scene was compiled."""
+    path = tmp_path / "scene.yaml"
+    path.write_text(VALID.replace("- {position: [0.0, -0.2, 0.40], bone: torso}",
+                                  "- {position: [0.0, -0.2, 0.40], bone: torso, dynamic: true}"),
+                    encoding="utf-8")
+    code, out, err = run_check(capsys, path)
+    assert code == 1 and out == ""
+    assert "  muscles[0].nodes[0].dynamic: an end node (the first or last of a muscle) cannot " \
+           "be dynamic" in err
+
+
+def test_check_opens_the_mesh_files(tmp_path, capsys):
+    (tmp_path / "triceps.stl").write_bytes(b"\x00" * 200)
+    path = tmp_path / "scene.yaml"
+    path.write_text(VALID.replace("      - {position: [-0.02, -0.2, 0.08], bone: forearm}\n",
+                                  "      - {position: [-0.02, -0.2, 0.08], bone: forearm}\n"
+                                  "    mesh: {file: triceps.stl}\n"), encoding="utf-8")
+    code, out, err = run_check(capsys, path)
+    assert code == 1 and out == ""
+    assert "  muscles[1].mesh.file: cannot use mesh file 'triceps.stl': not a valid STL file" in err
+    assert "charset" not in err and "Traceback" not in err
+
+
+# ----------------------------------------------------------------------------
 # (c) as a subprocess: the exit status
 # ----------------------------------------------------------------------------
 def _cli(*args):
