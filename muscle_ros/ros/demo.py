@@ -297,6 +297,8 @@ def run_demo(duration: float = 10.0, out_dir: str = "out", scene_path: str | Non
     stream.write(f"loading {os.path.basename(scene_path)} (a first run also compiles the "
                  "numerical kernels once, cached afterwards)\n")
     stream.flush()
+    from .middleware import use_bundled_profile
+    use_bundled_profile()                # our Fast DDS profile unless the user set one
     ctx = Context()
     init_kw = {} if domain_id is None else {"domain_id": int(domain_id)}
     rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO, **init_kw)

@@ -721,6 +721,8 @@ def main(args=None) -> int:
     try:
         if _STOP.requested:              # Ctrl-C while the modules were still loading
             return 0
+        from .middleware import use_bundled_profile
+        use_bundled_profile()            # our Fast DDS profile unless the user set one
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         try:
             if not _STOP.requested:
