@@ -13,9 +13,19 @@
   Why: one marker set of the bundled arm scene is 2.95 MB (4.9 MB with strain
   colours), ten reliable Markers of about 290 KB, sent as 64 KB fragments. With
   the defaults the writer's shared-memory segment is 512 KB, so a set does not
-  fit: buffers still queued for a reader are reused, fragments are lost, and a
-  reliable writer only learns of the loss at its next heartbeat, 3 s by default.
-  Those were the 2-3 s stalls.
+  fit and fragments are lost; a reliable writer repairs them after its next
+  heartbeat, 3 s by default: the 2-3 s stalls. Either setting alone removes the
+  stalls (a large segment: nothing lost; a short heartbeat: repaired within about
+  one period); both are set.
+
+  Across hosts shared memory does not apply: data goes over UDPv4 (below). Raise
+  net.core.rmem_max / wmem_max on both hosts; on a link slower than the marker
+  traffic (about 3 MB per set times the marker rate) lower max_marker_rate or lod,
+  or add a flow controller (participant rtps/flow_controller_descriptor_list, and
+  publishMode ASYNCHRONOUS with its flow_controller_name, with
+  RMW_FASTRTPS_PUBLICATION_MODE=AUTO so the rmw keeps the profile's mode).
+  With ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST the rmw adds its own default
+  shared-memory and UDP transports after these two (a second, 512 KB segment).
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
     <profiles>
