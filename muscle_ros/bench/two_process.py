@@ -142,7 +142,10 @@ class Session:
                  marker_depth: int = MARKER_DEPTH, params=()):
         self.domain_id = domain_id or random.randint(100, 200)
         os.environ["ROS_DOMAIN_ID"] = str(self.domain_id)
-        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        # two processes must discover each other: LOCALHOST unless SUBNET (or the system
+        # default) was asked for; OFF (a test's in-process setting) would isolate them
+        if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF") in ("OFF", ""):
+            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
