@@ -5,7 +5,12 @@
   <version>0.1.0</version>
   <description>Real-time muscle deformation: action-line relaxation and mesh deformation driven by sensor_msgs/JointState, published as visualization_msgs/Marker triangle lists with per-muscle elongation diagnostics.</description>
   <maintainer email="maintainers@muscle-ros.org">muscle_ros maintainers</maintainer>
-  <license>Apache-2.0</license>
+  <license file="LICENSE">Apache-2.0</license>
+  <!-- The project has no public web site, repository or issue tracker yet, so the
+       only <url> is the README shipped with the package (installed next to this
+       file under share/muscle_ros). Add repository and bugtracker URLs here once
+       they exist. -->
+  <url type="website">README.md</url>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
@@ -15,6 +20,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
@@ -22,7 +28,15 @@
   <exec_depend>python3-trimesh-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- pip's mcap-ros2-support, which brings the mcap writer (mcap) with it;
+       rosdep has no key for mcap alone -->
+  <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- launch/muscle_node.launch.py -->
+  <exec_depend>ros2launch</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>robot_state_publisher</exec_depend>
+  <exec_depend>rviz2</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
