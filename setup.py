@@ -15,10 +15,19 @@ setup(
     packages=find_packages(exclude=["test", "test.*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
-        ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", sorted(glob("config/*.yaml"))),
+        ("share/" + package_name, ["package.xml", "LICENSE", "README.md"]),
+        ("share/" + package_name + "/config",
+         sorted(glob("config/*.yaml") + glob("config/*.xml") + glob("config/*.json"))),
+        ("share/" + package_name + "/launch", sorted(glob("launch/*.py"))),
+        ("share/" + package_name + "/rviz", sorted(glob("rviz/*.rviz"))),
     ],
     install_requires=["setuptools"],
+    # What colcon's Python test step looks for: with pytest among the test
+    # dependencies `colcon test` runs `python -m pytest` (test/ from setup.cfg);
+    # without it, unittest, which finds no test here. Both spellings, as Jazzy's
+    # ament_python template and newer setuptools read them.
+    tests_require=["pytest"],
+    extras_require={"test": ["pytest"]},
     zip_safe=True,
     maintainer="muscle_ros maintainers",
     maintainer_email="maintainers@muscle-ros.org",

@@ -236,7 +236,8 @@ def test_check_bundled_arm_scene(capsys):
 # ----------------------------------------------------------------------------
 # The installed bundled scene: an install tree built here, run as a subprocess
 # ----------------------------------------------------------------------------
-INSTALL_INPUTS = ("setup.py", "setup.cfg", "package.xml", "resource", "config", "muscle_ros")
+INSTALL_INPUTS = ("setup.py", "setup.cfg", "package.xml", "LICENSE", "README.md", "resource", "config",
+                  "launch", "rviz", "muscle_ros")
 
 
 @pytest.fixture
