@@ -288,9 +288,13 @@ def test_setup_cfg_installs_executables_where_ros2_run_looks():
 def test_python_m_pytest_from_the_package_folder_collects_the_suite(tmp_path):
     """What colcon test runs: ``python -m pytest`` with the package folder as working
     directory (setup.cfg's testpaths then names test/)."""
+    import os
+    # without the options of the run this test is part of (colcon passes its
+    # junit-xml path and --pytest-args through PYTEST_ADDOPTS)
+    env = {k: v for k, v in os.environ.items() if k != "PYTEST_ADDOPTS"}
     res = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q",
                           "-p", "no:cacheprovider"],
-                         cwd=REPO, capture_output=True, text=True, timeout=300)
+                         cwd=REPO, capture_output=True, text=True, timeout=300, env=env)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     collected = [line for line in res.stdout.splitlines() if "::" in line]
     assert any(line.startswith("test/test_packaging.py::") for line in collected)
