@@ -557,6 +557,12 @@ def test_the_node_publishes_what_rviz_and_foxglove_subscribe_to(ros):
     """The node on the bundled arm scene: its topics, their QoS, the status names and
     keys the Foxglove plot reads."""
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    from muscle_ros.ros.node import load_scene
+    # compile the kernels here first (tens of seconds without numba's disk cache, as
+    # in a fresh build tree), not inside the node's first callback
+    scene, _ = load_scene()
+    scene.update({"elbow_flexion": 0.5}, 0.0, meshes=True)
     node = ros.start_muscle_node(scene_yaml=None)
     probe = ros.probe
     from conftest import wait_for
