@@ -326,3 +326,20 @@ def test_check_without_argument_and_without_bundled_scene_is_an_error_message(in
     assert str(prefix / "share" / "muscle_ros" / "config" / "arm.yaml") in err
     assert str(tmp_path / "nothing" / "share" / "muscle_ros" / "config" / "arm.yaml") in err
     assert "Traceback" not in err
+
+
+def test_install_tree_has_the_launch_file_rviz_config_and_layout(installed):
+    """What a colcon install of this package puts under share/muscle_ros."""
+    prefix, _ = installed
+    share = prefix / "share" / "muscle_ros"
+    expected = {"package.xml", "LICENSE", "README.md", "launch/muscle_node.launch.py",
+                "rviz/muscle_ros.rviz", "config/muscle_node.yaml", "config/arm.yaml",
+                "config/foxglove_layout.json"}
+    for pattern in ("config/*.yaml", "config/*.xml", "config/*.json", "launch/*.py", "rviz/*.rviz"):
+        expected |= {str(p.relative_to(REPO)) for p in REPO.glob(pattern)}
+    present = {str(p.relative_to(share)) for p in share.rglob("*") if p.is_file()}
+    assert expected <= present, sorted(expected - present)
+    for rel in expected:
+        assert (share / rel).read_bytes() == (REPO / rel).read_bytes(), rel
+    assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / "muscle_ros").is_file()
+    assert (prefix / "lib" / "muscle_ros" / "muscle_node").is_file()
