@@ -31,3 +31,20 @@ def test_scene_format_program_example_runs(capsys, monkeypatch):
     names, length = capsys.readouterr().out.splitlines()
     assert "brachialis" in eval(names)
     assert 0.0 < float(length) < 1.0
+
+
+def test_readme_core_example_runs(monkeypatch):
+    """The README's "The core in Python" block runs as written, and what it shows is
+    what it says: a flexed elbow shortens the biceps, results carry the bones, the
+    options are validated and the state can be copied."""
+    with open(os.path.join(ROOT, "README.md"), encoding="utf-8") as fh:
+        text = fh.read()
+    code = re.search(r"## The core in Python\n\n```python\n(.*?)```", text, re.S).group(1)
+    monkeypatch.chdir(ROOT)
+    names = {}
+    exec(compile(code, "README.md", "exec"), names)
+    scene, result, biceps = names["scene"], names["result"], names["biceps"]
+    assert biceps.length < biceps.rest_length                 # elbow flexion shortens it
+    assert result.bones.shape == (len(result.bone_names), 4, 4)
+    assert scene.options.mode == "dynamic" and scene.options.time_step == 0.001
+    assert names["snapshot"] is not scene.data
