@@ -481,7 +481,7 @@ def _initial_residual(scene, q_input):
     """Residual of the warm start the scene would use for posture q_input."""
     m, d = scene.model, scene.data
     out = run_line_kernel(m.kernel_args, m.lines.n_nodes, m.skeleton.n_bones, len(m.lines.adr),
-                          np.asarray(q_input, dtype=np.float64), d.bones, d.x, d.v, d.pred,
+                          np.asarray(q_input, dtype=np.float64), d.x, d.v, d.pred,
                           d.dynamic, 0, 0, 0.0, 1.0, 0, m.reg)   # no iteration
     return float(out[-1].max())
 

@@ -707,30 +707,6 @@ def mesh_volumes(vertices, triangles, tri_muscle, origin, out):
 
 
 @njit
-def carry_points(bone_T, bone_prev, pair_node, pair_bone, pair_weight, points, out):
-    """Points (N,3) moved with their nodes' bones from ``bone_prev`` to ``bone_T``
-    (B,4,4): ``out[a] = sum_p w_p T_p T_p,prev^-1 points[a]`` over node a's pairs.
-    The warm start of a quasi-static solve: a line at rest on a rotating bone
-    rotates with it instead of sliding by the displacement of its rest position."""
-    out[:, :] = 0.0
-    for p in range(pair_node.shape[0]):
-        b = pair_bone[p]
-        w = pair_weight[p]
-        a = pair_node[p]
-        l0 = points[a, 0] - bone_prev[b, 0, 3]
-        l1 = points[a, 1] - bone_prev[b, 1, 3]
-        l2 = points[a, 2] - bone_prev[b, 2, 3]
-        # local = R_prev^T (p - t_prev)
-        y0 = bone_prev[b, 0, 0] * l0 + bone_prev[b, 1, 0] * l1 + bone_prev[b, 2, 0] * l2
-        y1 = bone_prev[b, 0, 1] * l0 + bone_prev[b, 1, 1] * l1 + bone_prev[b, 2, 1] * l2
-        y2 = bone_prev[b, 0, 2] * l0 + bone_prev[b, 1, 2] * l1 + bone_prev[b, 2, 2] * l2
-        for i in range(3):
-            out[a, i] += w * (bone_T[b, i, 3] + bone_T[b, i, 0] * y0 + bone_T[b, i, 1] * y1
-                              + bone_T[b, i, 2] * y2)
-    return out
-
-
-@njit
 def joint_values(q_input, src, mul, off, out):
     """Per-joint values (J,) from the input joint vector: ``mul * q_input[src] + off``
     (mimic joints follow their source; ``src == len(q_input)`` is the constant 0 of a
@@ -780,15 +756,15 @@ def line_update(
         f_bone, f_local, radii, shape, repel, strength, influence, scale, reach, minor,
         pair_field, pair_seg,
         # the posture and the state it starts from
-        q_input, bones_prev, x_prev, v_prev, pred_prev, dynamic,
+        q_input, x_prev, v_prev, pred_prev, dynamic,
         start, n_steps, h, tol, max_iter, reg0,
         # outputs
         bones, x_out, v_out, pred_out, seg_len, elong, lengths, res):
     """One posture of a whole scene: forward kinematics, carried nodes, field poses,
     the relaxation and the per-segment and per-muscle figures, in one call.
 
-    start : 0 quasi-static, warm start: the last equilibrium carried by the motion of
-    each node's bones since ``bones_prev`` (:func:`carry_points`); 1 quasi-static from ``x_prev`` (after a reset); 2 dynamic,
+    start : 0 quasi-static, warm start: the last equilibrium moved by the motion of
+    the predefined positions since ``pred_prev``; 1 quasi-static from ``x_prev`` (after a reset); 2 dynamic,
     ``n_steps`` backward-Euler steps of ``h`` s with the predefined positions
     interpolated linearly from ``pred_prev`` (0 steps: dynamic nodes stay put).
     Outputs (written): bones (B,4,4); x_out, v_out, pred_out (N,3); seg_len,
@@ -802,7 +778,11 @@ def line_update(
     n = x_prev.shape[0]
     qj = np.empty(j_src.shape[0])
     joint_values(q_input, j_src, j_mul, j_off, qj)
+    if not _all_finite_within(qj, 1e300):       # e.g. a mimic multiplier overflowing
+        return 0, False
     forward_kinematics(j_origin, j_axis, j_kind, j_parent, j_child, qj, root, bones)
+    if not _all_finite_within(bones, 1e300):
+        return 0, False
     carry_nodes(bones, pair_node, pair_bone, pair_weight, pair_local, pred_out)
     if not _all_finite_within(pred_out, MAX_COORDINATE):
         return 0, False
@@ -810,6 +790,8 @@ def line_update(
     rot = np.empty((nf, 3, 3))
     centre = np.empty((nf, 3))
     pose_fields(bones, f_bone, f_local, rot, centre)
+    if not (_all_finite_within(rot, 1e300) and _all_finite_within(centre, 1e300)):
+        return 0, False
     iterations = 0
     for k in range(res.shape[0]):
         res[k] = 0.0
@@ -857,13 +839,13 @@ def line_update(
                 v_out[i, c] = vp[i, c]
     else:
         x0 = np.empty((n, 3))
-        if start == 0:
-            carry_points(bones, bones_prev, pair_node, pair_bone, pair_weight, x_prev, x0)
         for i in range(n):
             for c in range(3):
                 if not dynamic[i]:
                     x0[i, c] = pred_out[i, c]
-                elif start != 0:
+                elif start == 0:
+                    x0[i, c] = x_prev[i, c] + (pred_out[i, c] - pred_prev[i, c])
+                else:
                     x0[i, c] = x_prev[i, c]
         empty = np.zeros((n, 3))
         empty_u = np.zeros((max(n - 1, 0), 3))

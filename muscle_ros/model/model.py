@@ -128,7 +128,7 @@ def _kernel_args(skeleton, lines, rest_segment_length):
             fs.scale, fs.reach, fs.minor, fs.pair_field, fs.pair_seg)
 
 
-def run_line_kernel(model_args, n_nodes, n_bones, n_muscles, q, bones_prev, x_prev, v_prev,
+def run_line_kernel(model_args, n_nodes, n_bones, n_muscles, q, x_prev, v_prev,
                     pred_prev, dynamic, start, n_steps, h, tol, max_iter, reg):
     """One call of :func:`.kernels.line_update` into fresh output arrays.
 
@@ -137,7 +137,7 @@ def run_line_kernel(model_args, n_nodes, n_bones, n_muscles, q, bones_prev, x_pr
     x, v, pred = np.empty((n_nodes, 3)), np.empty((n_nodes, 3)), np.empty((n_nodes, 3))
     seg, elong = np.empty(max(n_nodes - 1, 0)), np.empty(max(n_nodes - 1, 0))
     lengths, res = np.empty(n_muscles), np.empty(n_muscles)
-    it, ok = kernels.line_update(*model_args, q, bones_prev, x_prev, v_prev, pred_prev, dynamic, start,
+    it, ok = kernels.line_update(*model_args, q, x_prev, v_prev, pred_prev, dynamic, start,
                                  n_steps, h, tol, max_iter, reg, bones, x, v, pred, seg, elong,
                                  lengths, res)
     return ok, it, bones, x, v, pred, elong, lengths, res
@@ -177,7 +177,7 @@ def _compile_model(spec) -> Model:
     args = _kernel_args(skeleton, lines, np.ones(max(n - 1, 0)))
     pred0 = al.predicted_positions(lines, rest_bones)
     ok, it, _, x, _, _, _, lengths, res = run_line_kernel(
-        args, n, b_count, m_count, skeleton.rest, rest_bones, pred0, np.zeros((n, 3)), pred0,
+        args, n, b_count, m_count, skeleton.rest, pred0, np.zeros((n, 3)), pred0,
         lines.dynamic0, 1, 0, 0.0, REST_TOLERANCE, REST_ITERATIONS, al.regularisation(lines))
     if not ok:
         raise SceneError([Problem("", "the rest posture gives non-finite or absurd node "
@@ -204,6 +204,9 @@ def _compile_model(spec) -> Model:
     vertex_range = (shortening[mm.vert_muscle], lengthening[mm.vert_muscle])
     rest_elong = np.where(lines.seg_real, seg / rest_seg, 1.0)
     rest = SceneArrays(x, rest_elong, lengths, np.zeros(m_count), rest_bones)
+    _freeze(rest.residual)
+    _freeze(*(getattr(frame_model, f) for f in frame_model.__dataclass_fields__),
+            *(getattr(mesh_model, f) for f in mesh_model.__dataclass_fields__))
     _freeze(x, pred0, seg, rest_seg, rest_elong, lengths, rest_bones, *vertex_range,
             *layout.triangles, *(getattr(lines, f) for f in lines.__dataclass_fields__),
             *(getattr(lines.fields, f) for f in lines.fields.__dataclass_fields__))

@@ -42,7 +42,7 @@ class Options:
       iterations. ``MuscleResult.converged`` / ``.residual`` and
       ``UpdateResult.converged`` / ``.residual`` say which; a result that did not
       converge is still returned (and used), flagged. In dynamic mode the residual
-      is the one the solver reports for the update's last internal step.
+      is the worst over the update's internal steps.
     * Joint limits: with ``clamp`` a joint value outside the joint's
       ``[lower, upper]`` (rad, or m for a prismatic joint) is clamped to the
       nearest limit before the update, and the joint's name is listed in

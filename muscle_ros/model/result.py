@@ -24,7 +24,7 @@ class MuscleResult:
     elongation : (n-1,) float per-segment length / relaxed rest length
     iterations : int          Newton iterations of this update (shared by all muscles)
     residual : float          final largest net force / pretension on a dynamic node
-                              (dynamic mode: of the update's last internal step)
+                              (dynamic mode: the worst over the internal steps)
     converged : bool          residual within the tolerance of the update (False: the
                               solve stopped at ``max_iterations`` or could not proceed;
                               the line is the last iterate, flagged)

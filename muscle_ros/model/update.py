@@ -132,7 +132,7 @@ def update(model: Model, data: Data, positions=None, t=None, options: Options | 
     v_prev = np.zeros_like(data.v) if reset else data.v
     lines = model.lines
     ok, iters, bones, x, v, pred, elong, lengths, res = run_line_kernel(
-        model.kernel_args, lines.n_nodes, model.skeleton.n_bones, len(lines.adr), q, data.bones, data.x,
+        model.kernel_args, lines.n_nodes, model.skeleton.n_bones, len(lines.adr), q, data.x,
         v_prev, data.pred, data.dynamic, start, n_steps, h if h is not None else 0.0,
         opt.tolerance, opt.max_iterations, model.reg)
     if not ok:
