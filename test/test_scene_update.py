@@ -83,3 +83,30 @@ def test_volume_rule_is_checked_and_clears_the_cache():
     import pytest
     with pytest.raises(ValueError, match="volume_rule"):
         scene.volume_rule = "constant"
+
+
+def test_a_refused_posture_right_after_a_time_step_change_leaves_the_whole_state():
+    """The rollback covers every part of the state (the dynamic clock included): a
+    posture refused right after a time_step change leaves data exactly as it was,
+    and the scene then goes on as one that never saw the refused posture."""
+    def dynamic_scene():
+        s = Scene.from_yaml(SCENE)
+        s.set_options(mode="dynamic")
+        for i in range(5):
+            s.update({"slide": 0.004 * i}, t=0.01 * i)
+        s.set_options(time_step=0.001)
+        return s
+    scene, clean = dynamic_scene(), dynamic_scene()
+    snapshot = scene.data.copy()
+    bad = scene.update({"slide": 1e300}, t=0.05)
+    assert bad.posture_rejected
+    for name in ("t", "t0", "h", "steps"):
+        assert getattr(scene.data, name) == getattr(snapshot, name), name
+    for name in ("q", "x", "v", "pred", "bones"):
+        np.testing.assert_array_equal(getattr(scene.data, name), getattr(snapshot, name))
+    for i, t in enumerate((0.06, 0.07, 0.085)):
+        a = scene.update({"slide": 0.01 + 0.002 * i}, t=t)
+        b = clean.update({"slide": 0.01 + 0.002 * i}, t=t)
+        assert not a.posture_rejected
+        np.testing.assert_array_equal(a["m"].nodes, b["m"].nodes)
+    assert scene.data.steps == clean.data.steps
