@@ -736,7 +736,8 @@ def pose_fields(bone_T, field_bone, field_local, rot, centre):
 
 
 @njit
-def _all_finite_within(a, bound):
+def all_finite_within(a, bound):
+    """True if every entry of ``a`` is finite and below ``bound`` in magnitude."""
     for v in a.ravel():
         if not (abs(v) < bound):          # False for NaN too
             return False
@@ -778,19 +779,19 @@ def line_update(
     n = x_prev.shape[0]
     qj = np.empty(j_src.shape[0])
     joint_values(q_input, j_src, j_mul, j_off, qj)
-    if not _all_finite_within(qj, 1e300):       # e.g. a mimic multiplier overflowing
+    if not all_finite_within(qj, 1e300):       # e.g. a mimic multiplier overflowing
         return 0, False
     forward_kinematics(j_origin, j_axis, j_kind, j_parent, j_child, qj, root, bones)
-    if not _all_finite_within(bones, 1e300):
+    if not all_finite_within(bones, 1e300):
         return 0, False
     carry_nodes(bones, pair_node, pair_bone, pair_weight, pair_local, pred_out)
-    if not _all_finite_within(pred_out, MAX_COORDINATE):
+    if not all_finite_within(pred_out, MAX_COORDINATE):
         return 0, False
     nf = f_bone.shape[0]
     rot = np.empty((nf, 3, 3))
     centre = np.empty((nf, 3))
     pose_fields(bones, f_bone, f_local, rot, centre)
-    if not (_all_finite_within(rot, 1e300) and _all_finite_within(centre, 1e300)):
+    if not (all_finite_within(rot, 1e300) and all_finite_within(centre, 1e300)):
         return 0, False
     iterations = 0
     for k in range(res.shape[0]):
@@ -872,8 +873,8 @@ def line_update(
         for sgm in range(adr[m], adr[m] + num[m] - 1):
             acc += seg_len[sgm]
         lengths[m] = acc
-    ok = _all_finite_within(x_out, MAX_COORDINATE) and _all_finite_within(v_out, 1e300) \
-        and _all_finite_within(elong, 1e300) and _all_finite_within(res, 1e300)
+    ok = all_finite_within(x_out, MAX_COORDINATE) and all_finite_within(v_out, 1e300) \
+        and all_finite_within(elong, 1e300) and all_finite_within(res, 1e300)
     return iterations, ok
 
 
@@ -1052,6 +1053,17 @@ def frame_axes(x, R, seg_real, seg_first, seg_last, node_bone, seg_ref_local, in
 
 
 @njit
+def _carry_column(R, b, local, e, col):
+    """Column ``col`` of ``local[e]`` (bone coordinates) carried by bone rotation R[b]."""
+    return (R[b, 0, 0] * local[e, 0, col] + R[b, 0, 1] * local[e, 1, col]
+            + R[b, 0, 2] * local[e, 2, col],
+            R[b, 1, 0] * local[e, 0, col] + R[b, 1, 1] * local[e, 1, col]
+            + R[b, 1, 2] * local[e, 2, col],
+            R[b, 2, 0] * local[e, 0, col] + R[b, 2, 1] * local[e, 1, col]
+            + R[b, 2, 2] * local[e, 2, col])
+
+
+@njit
 def frames_from_axes(R, u, seg_len, z, adr, num, end_node, end_bone, end_local, method,
                      twist_ref, use_state, state_end_local, xe, frames, twist):
     """Frames (N,3,3) (columns X, Y, Z) from the axes of :func:`frame_axes`, and the
@@ -1071,31 +1083,21 @@ def frames_from_axes(R, u, seg_len, z, adr, num, end_node, end_bone, end_local, 
     hi = math.cos(math.radians(END_FREE))
     for e in range(2 * m_count):
         b, a = end_bone[e], end_node[e]
-        fx = np.empty(3)
-        fz = np.empty(3)
-        for i in range(3):
-            fx[i] = R[b, i, 0] * end_local[e, 0, 0] + R[b, i, 1] * end_local[e, 1, 0] \
-                + R[b, i, 2] * end_local[e, 2, 0]
-            fz[i] = R[b, i, 0] * end_local[e, 0, 2] + R[b, i, 1] * end_local[e, 1, 2] \
-                + R[b, i, 2] * end_local[e, 2, 2]
+        fx0, fx1, fx2 = _carry_column(R, b, end_local, e, 0)
+        fz0, fz1, fz2 = _carry_column(R, b, end_local, e, 2)
         ze0, ze1, ze2 = z[a, 0], z[a, 1], z[a, 2]
-        xs0, xs1, xs2 = rotate_min_vec(fx[0], fx[1], fx[2], fz[0], fz[1], fz[2], ze0, ze1, ze2)
+        xs0, xs1, xs2 = rotate_min_vec(fx0, fx1, fx2, fz0, fz1, fz2, ze0, ze1, ze2)
         beta = 1.0
         if use_state:
-            t = (fz[0] * ze0 + fz[1] * ze1 + fz[2] * ze2 - lo) / (hi - lo)
+            t = (fz0 * ze0 + fz1 * ze1 + fz2 * ze2 - lo) / (hi - lo)
             t = min(max(t, 0.0), 1.0)
             beta = t * t * (3.0 - 2.0 * t)            # 1: stateless, 0: tracked
         if beta == 1.0:
             xe[e, 0], xe[e, 1], xe[e, 2] = xs0, xs1, xs2
             continue
-        px = np.empty(3)
-        pz = np.empty(3)
-        for i in range(3):
-            px[i] = R[b, i, 0] * state_end_local[e, 0, 0] + R[b, i, 1] * state_end_local[e, 1, 0] \
-                + R[b, i, 2] * state_end_local[e, 2, 0]
-            pz[i] = R[b, i, 0] * state_end_local[e, 0, 1] + R[b, i, 1] * state_end_local[e, 1, 1] \
-                + R[b, i, 2] * state_end_local[e, 2, 1]
-        xi0, xi1, xi2 = rotate_min_vec(px[0], px[1], px[2], pz[0], pz[1], pz[2], ze0, ze1, ze2)
+        px0, px1, px2 = _carry_column(R, b, state_end_local, e, 0)
+        pz0, pz1, pz2 = _carry_column(R, b, state_end_local, e, 1)
+        xi0, xi1, xi2 = rotate_min_vec(px0, px1, px2, pz0, pz1, pz2, ze0, ze1, ze2)
         c0, c1, c2 = xi1 * xs2 - xi2 * xs1, xi2 * xs0 - xi0 * xs2, xi0 * xs1 - xi1 * xs0
         delta = math.atan2(c0 * ze0 + c1 * ze1 + c2 * ze2, xi0 * xs0 + xi1 * xs1 + xi2 * xs2)
         ang = beta * delta

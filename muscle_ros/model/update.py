@@ -169,7 +169,7 @@ def _meshes(model: Model, arrays: SceneArrays, frame_state, opt: Options):
     frames = framemod.node_frames(model.frames, arrays.nodes, arrays.bones, state=frame_state)
     verts = meshmod.deform_meshes(mm, arrays.nodes, frames, arrays.elongation, opt.volume_rule)
     vols = meshmod.volumes(mm, verts)
-    if not (kernels._all_finite_within(verts, kernels.MAX_COORDINATE)
+    if not (kernels.all_finite_within(verts, kernels.MAX_COORDINATE)
             and np.isfinite(vols).all() and np.isfinite(frames).all()):
         return None
     colors = None
