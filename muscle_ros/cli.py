@@ -200,6 +200,9 @@ def main(argv=None) -> int:
     add_demo_arguments(p)
     p.set_defaults(func=cmd_demo)
 
+    from .mocap_commands import add_commands as add_mocap_commands
+    add_mocap_commands(sub)             # bvh2bag, play-bvh, urdf
+
     p = sub.add_parser("node", help="run the ROS 2 node (muscle_node)")
     _scene_arg(p)
     p.set_defaults(func=cmd_node)

@@ -787,6 +787,10 @@ def read_scene(doc: Any, base_dir: str = ".", source: str | None = None) -> Scen
         raise SceneError(r.problems, source)
     frame_id = r.string(_get(top, "frame_id"), "frame_id", default="world")
     skeleton = read_skeleton(r, top["skeleton"], "skeleton", base_dir) if "skeleton" in top else None
+    if "frame_id" not in top and skeleton is not None and skeleton.source != "scene":
+        # a URDF skeleton: its root link, the frame robot_state_publisher's TF starts from
+        frame_id = next((b for b in skeleton.bones
+                         if b not in {j.child for j in skeleton.joints}), frame_id)
     bones = _Names(skeleton.bones) if skeleton else None
     muscles: list[MuscleSpec] = []
     mdoc = r.sequence(_get(top, "muscles"), "muscles", min_len=1) if "muscles" in top else None

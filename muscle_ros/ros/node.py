@@ -102,6 +102,7 @@ from ..scene import Scene, bundled_scene_path
 from . import diagnostics as diag
 from .joint_input import EMPTY, INVALID, MISMATCH, NO_POSITIONS, JointInput
 from .marker_codec import encode_marker_array
+from . import robot_description
 from .markers import MuscleMarkers, apply_lod
 
 __all__ = ["MuscleNode", "main", "load_scene", "NodeStats", "PARAMETERS", "VOLUME_RULES"]
@@ -371,6 +372,7 @@ class MuscleNode(Node):
             JointState, "joint_states", self._on_joint_state, qos_profile_sensor_data,
             qos_overriding_options=QoSOverridingOptions.with_default_policies())
         self._reload_srv = self.create_service(Trigger, "~/reload", self._on_reload)
+        self._robot_description = robot_description.attach(self)
         self._housekeeping = self.create_timer(HOUSEKEEPING_SEC, self._on_housekeeping)
         self._agg_timer = None
         self._set_agg_timer(self._cfg["diagnostics_rate"])
@@ -407,8 +409,9 @@ class MuscleNode(Node):
     def _build(self, cfg: dict) -> _Loaded:
         """A scene for ``cfg`` with its options applied; raises on a bad scene
         (SceneError, OSError, KeyError) or option (ValueError)."""
-        scene, label = load_scene(cfg["scene_file"], cfg["scene_yaml"], cfg["muscles"],
-                                  cfg["lod"])
+        rd = getattr(self, "_robot_description", None)    # the skeleton from the topic
+        scene, label = (rd.load_scene if rd else load_scene)(
+            cfg["scene_file"], cfg["scene_yaml"], cfg["muscles"], cfg["lod"])
         spec = scene.model.spec
         scene.set_options(**_options(cfg, spec.solver))
         markers = MuscleMarkers(spec.muscles, scene.muscle_names, self._frame_id(cfg, scene),
