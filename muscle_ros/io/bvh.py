@@ -167,15 +167,20 @@ def _motion_header(lines: list[str], source: str) -> tuple[int, int, float]:
     return j + 1, frames, frame_time
 
 
-def _read_hierarchy(path: str, source: str):
+def _read_hierarchy(path: str, source: str, lines: list[str]):
     """bvhio's hierarchy: (names, parents, offsets, channels)."""
     import bvhio
     try:
         root = bvhio.readAsBvh(path, loadKeyFrames=False).Root
     except SyntaxError as exc:
-        # bvhio raises SyntaxError(message, (file, line, column, text))
+        # bvhio raises SyntaxError(message, (file, line, column, text)); its line count
+        # restarts inside nested joints, so find the line by its text
         info = exc.args[1] if len(exc.args) > 1 and isinstance(exc.args[1], tuple) else ()
         line = info[1] if len(info) > 1 and isinstance(info[1], int) else None
+        if len(info) > 3 and isinstance(info[3], str):
+            hits = [i + 1 for i, ln in enumerate(lines) if ln == info[3].rstrip("\r\n")]
+            if hits:
+                line = next((h for h in hits if line is None or h >= line), hits[0])
         raise BvhError(f"hierarchy: {exc.args[0] if exc.args else exc}", source, line) from None
     except (IndexError, ValueError) as exc:
         raise BvhError(f"hierarchy: cannot be read ({exc})", source) from None
@@ -215,7 +220,7 @@ def read_bvh(path: str | os.PathLike) -> BvhClip:
             raise BvhError("expected 'HIERARCHY' on the first line", source,
                            None if first is None else first + 1)
     first_frame, n_frames, frame_time = _motion_header(lines, source)
-    names, parents, offsets, channels = _read_hierarchy(path, source)
+    names, parents, offsets, channels = _read_hierarchy(path, source, lines)
 
     known = ROTATION_CHANNELS + POSITION_CHANNELS
     for n, chs in zip(names, channels):

@@ -50,8 +50,9 @@ __all__ = ["three_axis_angles", "two_axis_angles", "one_axis_angles", "twist_ang
 #: |sin| of the angle between R(n2, a2) n3 and n1 below which the chain is taken as
 #: locked (the first and third angles are not separable in float64 any more).
 LOCK_TOLERANCE = 1e-9
-#: Frames within this many degrees of gimbal lock are reported.
-WARN_DEG = 2.0
+#: Frames within this many degrees of gimbal lock are reported (there an error of the
+#: measured rotation is amplified about 1 / sin(distance) times: 11x at 5 deg).
+WARN_DEG = 5.0
 _TWO_PI = 2.0 * math.pi
 
 
