@@ -1,0 +1,124 @@
+"""``muscle-ros bvh2bag``: a BVH clip -> a rosbag2 bag of JointState messages (MCAP and
+sqlite3 storage), read back with rosbags; the angles survive the round trip, the
+muscles come out as if the angles were sent live, and bad input leaves no bag."""
+import math
+
+import numpy as np
+import pytest
+
+from mocap_helpers import (BUNDLED, MIXAMO_MAP, SAMPLE_CLIP, smooth_arm_angles,
+                           write_arm_clip)
+from muscle_ros.cli import main as cli
+from muscle_ros.io.mocap import (bvh_to_bag, clip_joint_states, read_joint_states,
+                                 write_joint_states)
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_round_trip_angles_bvh_bag_angles(tmp_path, storage):
+    n = 150
+    ang = smooth_arm_angles(n, phase=1.1)
+    clip = write_arm_clip(tmp_path / "clip.bvh", ang, n, frame_time=0.01)
+    bag = tmp_path / "bag"
+    assert cli(["bvh2bag", str(clip), "--map", str(MIXAMO_MAP), "--out", str(bag),
+                "--storage", storage]) == 0
+    meta = (bag / "metadata.yaml").read_text()
+    assert f"storage_identifier: {storage}" in meta and "offered_qos_profiles" in meta
+    stamps, names, pos = read_joint_states(bag)
+    assert len(stamps) == n
+    assert np.array_equal(stamps, np.round(np.arange(n) * 0.01 * 1e9).astype(np.int64))
+    err = max(np.abs(pos[:, names.index(k)] - v).max() for k, v in ang.items())
+    assert err < 1e-6, err
+
+
+def test_bag_from_a_clip_gives_the_muscle_lengths_of_the_same_angles_live(tmp_path):
+    """The end-to-end target: clip -> bvh2bag -> every message of the bag through a scene
+    gives the lengths that the same angles sent to a scene live give, to 1e-9 m."""
+    from muscle_ros.scene import Scene
+    n = 60
+    ang = smooth_arm_angles(n, phase=0.4)
+    clip = write_arm_clip(tmp_path / "clip.bvh", ang, n, frame_time=1 / 30)
+    bag = tmp_path / "bag"
+    bvh_to_bag(clip, MIXAMO_MAP, bag)
+    stamps, names, pos = read_joint_states(bag)
+    from_bag, live = Scene.from_file(BUNDLED), Scene.from_file(BUNDLED)
+    worst = 0.0
+    for k in range(n):
+        a = from_bag.update(dict(zip(names, pos[k])), t=stamps[k] * 1e-9, meshes=False)
+        b = live.update({j: v[k] for j, v in ang.items()}, t=k / 30, meshes=False)
+        la = np.array([m.length for m in a])
+        lb = np.array([m.length for m in b])
+        assert np.isfinite(la).all()
+        worst = max(worst, float(np.abs(la - lb).max()))
+    assert worst < 1e-9, worst
+
+
+@pytest.mark.skipif(not SAMPLE_CLIP.is_file(), reason=f"sample clip not found at {SAMPLE_CLIP}")
+def test_the_sample_clip_converts(tmp_path, capsys):
+    bag = tmp_path / "sample"
+    assert cli(["bvh2bag", str(SAMPLE_CLIP), "--map", str(MIXAMO_MAP), "--out", str(bag)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    stamps, names, pos = read_joint_states(bag)
+    assert pos.shape == (69, 5) and np.isfinite(pos).all()
+    assert np.array_equal(pos, clip_joint_states(SAMPLE_CLIP, MIXAMO_MAP).positions)
+
+
+def _leftovers(folder):
+    return sorted(p.name for p in folder.iterdir())
+
+
+def test_bad_clip_is_an_error_and_leaves_no_bag(tmp_path, capsys):
+    n = 5
+    clip = write_arm_clip(tmp_path / "clip.bvh", smooth_arm_angles(n), n, extra={7: "nan"})
+    out = tmp_path / "out"
+    assert cli(["bvh2bag", str(clip), "--map", str(MIXAMO_MAP), "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert f"{clip}:" in err and "frame 0" in err and "not a finite number" in err
+    assert _leftovers(tmp_path) == ["clip.bvh"]
+
+
+def test_map_naming_unknown_joints_is_an_error(tmp_path, capsys):
+    n = 5
+    clip = write_arm_clip(tmp_path / "clip.bvh", smooth_arm_angles(n), n)
+    bad = tmp_path / "map.yaml"
+    bad.write_text(MIXAMO_MAP.read_text().replace("segment: RightForeArm",
+                                                  "segment: RightLowerArm"))
+    assert cli(["bvh2bag", str(clip), "--map", str(bad), "--out", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err
+    assert f"{bad}: groups[1].segment: 'RightLowerArm' is no joint of the BVH clip" in err
+    assert _leftovers(tmp_path) == ["clip.bvh", "map.yaml"]
+
+
+def test_existing_output_is_not_overwritten(tmp_path, capsys):
+    n = 5
+    clip = write_arm_clip(tmp_path / "clip.bvh", smooth_arm_angles(n), n)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    assert cli(["bvh2bag", str(clip), "--map", str(MIXAMO_MAP), "--out", str(out)]) == 1
+    assert "exists already" in capsys.readouterr().err
+    assert _leftovers(out) == ["keep.txt"]
+
+
+def test_writer_stages_the_bag_and_renames_it(tmp_path, monkeypatch):
+    """A failure while writing leaves nothing under the final name nor a staging folder."""
+    from rosbags.rosbag2 import Writer
+    calls = []
+    real = Writer.write
+
+    def failing(self, conn, ts, data):
+        calls.append(self.path)
+        if len(calls) == 3:
+            raise OSError("disk full")
+        return real(self, conn, ts, data)
+
+    monkeypatch.setattr(Writer, "write", failing)
+    with pytest.raises(OSError, match="disk full"):
+        write_joint_states(tmp_path / "bag", np.arange(5), ["a"], np.zeros((5, 1)))
+    assert calls[0].name == "bag" and calls[0].parent != tmp_path     # staged elsewhere
+    assert _leftovers(tmp_path) == []
+
+
+def test_writer_refuses_non_finite_positions(tmp_path):
+    with pytest.raises(ValueError, match="non-finite"):
+        write_joint_states(tmp_path / "bag", np.arange(2), ["a"], np.array([[0.0], [math.nan]]))
+    assert _leftovers(tmp_path) == []
