@@ -31,6 +31,11 @@
   <!-- pip's mcap-ros2-support, which brings the mcap writer (mcap) with it;
        rosdep has no key for mcap alone -->
   <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- bags of joint states (muscle-ros bvh2bag) -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- BVH motion capture (muscle-ros bvh2bag, play-bvh) also needs the pip package
+       bvhio (pinned in requirements.txt); rosdep has no key for it, so it cannot be
+       declared here: `pip install bvhio==1.5.4`. The node does not need it. -->
   <!-- launch/muscle_node.launch.py -->
   <exec_depend>ros2launch</exec_depend>
   <exec_depend>launch</exec_depend>

@@ -27,7 +27,9 @@ setup(
     # without it, unittest, which finds no test here. Both spellings, as Jazzy's
     # ament_python template and newer setuptools read them.
     tests_require=["pytest"],
-    extras_require={"test": ["pytest"]},
+    # bvhio (no rosdep key) only for the BVH commands: an extra, so the node's entry
+    # points never require it
+    extras_require={"test": ["pytest"], "mocap": ["bvhio==1.5.4"]},
     zip_safe=True,
     maintainer="muscle_ros maintainers",
     maintainer_email="maintainers@muscle-ros.org",

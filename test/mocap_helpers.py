@@ -82,7 +82,6 @@ def write_arm_clip(path, angles: dict, n: int, frame_time: float = 1 / 60, rng=N
     """
     import bvhio
     from bvhio.lib.Parser import writeJoint
-    import glm
 
     rng = rng or np.random.default_rng(0)
     arm, fore = arm_segment_rotations(angles, n)
@@ -97,12 +96,12 @@ def write_arm_clip(path, angles: dict, n: int, frame_time: float = 1 / 60, rng=N
                (-27.4, -1.0, -1.4), (-27.6, -0.7, 1.5)]
     joints = []
     for i, (name, off) in enumerate(zip(names, offsets)):
-        j = bvhio.BvhJoint(name, glm.vec3(*off))
+        j = bvhio.BvhJoint(name, off)
         j.Channels = (["Xposition", "Yposition", "Zposition"] if i == 0 else []) + ROT
         if joints:
             joints[-1].Children.append(j)
         joints.append(j)
-    joints[-1].EndSite = glm.vec3(-8, 0, 0)
+    joints[-1].EndSite = bvhio.BvhJoint("end", (-8, 0, 0)).Offset
     # every joint's local rotation, frames (F, 3, 3)
     smooth = np.linspace(0, 1, n)
     local = []

@@ -19,7 +19,12 @@ from muscle_ros.model.transforms import axis_angle_matrix
 needs_sample = pytest.mark.skipif(not SAMPLE_CLIP.is_file(),
                                   reason=f"sample clip not found at {SAMPLE_CLIP}")
 
-SHOULDER = None
+def quat_matrix(q) -> np.ndarray:
+    """Rotation matrix of a quaternion with attributes w, x, y, z."""
+    w, x, y, z = float(q.w), float(q.x), float(q.y), float(q.z)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def shoulder_axes():
@@ -39,14 +44,12 @@ def shoulder_axes():
 def test_sample_clip_rotations_match_bvhio():
     """Our float64 channel reading gives the rotations bvhio's own (float32) reader gives."""
     import bvhio
-    import glm
     clip = read_bvh(SAMPLE_CLIP)
     assert clip.n_frames == 69 and clip.frame_time == pytest.approx(0.0333333)
     ref = {j[0].Name: j[0] for j in bvhio.readAsBvh(str(SAMPLE_CLIP)).Root.layout()}
     for name in ("mixamorig:RightShoulder", "mixamorig:RightArm", "mixamorig:RightForeArm"):
         ours = clip.local_rotations(clip.index[name])
-        theirs = np.array([np.array(glm.mat3_cast(k.Rotation).to_list()).T
-                           for k in ref[name].Keyframes])
+        theirs = np.array([quat_matrix(k.Rotation) for k in ref[name].Keyframes])
         assert np.abs(ours - theirs).max() < 1e-6, name
 
 
@@ -234,23 +237,23 @@ def test_bvhio_written_clip_round_trips_to_its_precision(tmp_path):
     """A clip written entirely by bvhio (single-precision quaternions inside) reads back
     the same rotations to bvhio's precision: our channel convention is its convention."""
     import bvhio
-    import glm
-    from SpatialTransform import Pose
+    from bvhio import Pose
+    quat = type(Pose().Rotation)               # bvhio's quaternion type (PyGLM's)
     rng = np.random.default_rng(5)
     n = 30
     rot = ["Zrotation", "Xrotation", "Yrotation"]
-    root = bvhio.BvhJoint("Hips", glm.vec3(0, 90, 0))
+    root = bvhio.BvhJoint("Hips", (0, 90, 0))
     root.Channels = ["Xposition", "Yposition", "Zposition"] + rot
-    arm = bvhio.BvhJoint("RightArm", glm.vec3(-15, 0, 0))
+    arm = bvhio.BvhJoint("RightArm", (-15, 0, 0))
     arm.Channels = rot
-    arm.EndSite = glm.vec3(-25, 0, 0)
+    arm.EndSite = bvhio.BvhJoint("end", (-25, 0, 0)).Offset
     root.Children = [arm]
     axis = rng.normal(size=(n, 3))
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
     truth = axis_angle_matrix(axis, rng.uniform(-2.5, 2.5, n))
     q = ja.quaternions(truth)
-    root.Keyframes = [Pose(glm.vec3(0, 90, 0), glm.quat()) for _ in range(n)]
-    arm.Keyframes = [Pose(arm.Offset, glm.quat(*map(float, qq))) for qq in q]
+    root.Keyframes = [Pose(root.Offset, quat()) for _ in range(n)]
+    arm.Keyframes = [Pose(arm.Offset, quat(*map(float, qq))) for qq in q]
     path = tmp_path / "bvhio.bvh"
     bvhio.writeBvh(str(path), bvhio.BvhContainer(root, n, 1 / 30))
     clip = read_bvh(path)

@@ -82,6 +82,9 @@ IMPORT_KEYS = {
 }
 # The import names the ROS Python packages bring besides their package name.
 IMPORT_KEYS.update({"rpyutils": "rclpy"})
+# Pip packages that rosdep has no key for: they cannot be declared in package.xml, so
+# each must be pinned in requirements.txt and named in a package.xml comment instead.
+PIP_ONLY = frozenset({"bvhio"})
 
 DEPEND_TAGS = ("depend", "exec_depend", "build_depend", "build_export_depend",
                "buildtool_depend", "test_depend", "doc_depend")
@@ -138,9 +141,14 @@ def top_level_imports(source: str, filename: str = "<src>") -> set[str]:
     return names
 
 
+#: Modules of the test folder itself (conftest and test helpers), imported by the tests.
+TEST_MODULES = frozenset(p.stem for p in HERE.glob("*.py"))
+
+
 def third_party(names: set[str]) -> set[str]:
     return {n for n in names
-            if n not in sys.stdlib_module_names and n not in ("muscle_ros", "conftest", "__future__")}
+            if n not in sys.stdlib_module_names and n not in ("muscle_ros", "__future__")
+            and n not in TEST_MODULES}
 
 
 def imports_under(folder: pathlib.Path) -> dict[str, set[str]]:
@@ -227,14 +235,28 @@ def test_every_import_of_the_package_and_its_launch_file_is_declared_to_run():
     for name, files in imports_under(REPO / "launch").items():
         imports.setdefault(name, set()).update(files)
     assert {"numpy", "rclpy", "geometry_msgs", "launch_ros"} <= set(imports)   # the scan works
-    assert undeclared(imports, run) == []
+    assert undeclared({k: v for k, v in imports.items() if k not in PIP_ONLY}, run) == []
+
+
+def test_pip_only_imports_are_pinned_and_explained():
+    """What has no rosdep key is pinned in requirements.txt and named in a package.xml
+    comment."""
+    pinned = {line.split("==")[0].strip().lower()
+              for line in (REPO / "requirements.txt").read_text(encoding="utf-8").splitlines()
+              if "==" in line and not line.lstrip().startswith("#")}
+    comments = " ".join(re.findall(r"<!--(.*?)-->", (REPO / "package.xml").read_text(
+        encoding="utf-8"), re.S))
+    for name in PIP_ONLY:
+        assert name not in IMPORT_KEYS and name not in KNOWN_KEYS
+        assert name in pinned, f"{name} is not pinned in requirements.txt"
+        assert name in comments and "no key" in comments, f"package.xml does not explain {name}"
 
 
 def test_every_import_of_the_tests_is_declared():
     declared = set().union(*depends(package_xml()).values())
     imports = imports_under(HERE)
     assert {"pytest", "hypothesis", "mcap_ros2"} <= set(imports)
-    assert undeclared(imports, declared) == []
+    assert undeclared({k: v for k, v in imports.items() if k not in PIP_ONLY}, declared) == []
 
 
 def test_the_import_scan_finds_what_it_must():

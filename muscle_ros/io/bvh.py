@@ -169,7 +169,11 @@ def _motion_header(lines: list[str], source: str) -> tuple[int, int, float]:
 
 def _read_hierarchy(path: str, source: str, lines: list[str]):
     """bvhio's hierarchy: (names, parents, offsets, channels)."""
-    import bvhio
+    try:
+        import bvhio
+    except ImportError:
+        raise BvhError("reading BVH needs the pip package bvhio: pip install bvhio==1.5.4 "
+                       "(rosdep has no key for it)", source) from None
     try:
         root = bvhio.readAsBvh(path, loadKeyFrames=False).Root
     except SyntaxError as exc:
