@@ -104,3 +104,19 @@ def test_urdf_of_a_bad_scene_is_an_error(tmp_path, capsys):
     bad.write_text("skeleton: {bones: [a]}\nmuscles: []\n")
     assert cli(["urdf", str(bad)]) == 1
     assert "bad.yaml" in capsys.readouterr().err
+
+
+def test_the_exported_urdf_as_robot_description_moves_the_muscles_the_same():
+    """The worked example: the bundled scene on its own exported URDF (as the node takes
+    it from robot_description) gives the muscle lengths of the scene itself."""
+    from muscle_ros.ros.robot_description import with_skeleton
+    from muscle_ros.scene import Scene
+    pytest.importorskip("rclpy")
+    spec = load_scene_file(BUNDLED)
+    on_urdf = with_skeleton(spec, skeleton_from_urdf(scene_urdf(BUNDLED), "arm.urdf"))
+    assert on_urdf.frame_id == "world"
+    a, b = Scene(spec), Scene(on_urdf)
+    pose = {"shoulder_flexion": 0.6, "shoulder_abduction": 0.4, "shoulder_rotation": -0.3,
+            "elbow_flexion": 1.2, "forearm_pronation": 1.0}
+    ra, rb = a.update(pose, 0.0, meshes=False), b.update(pose, 0.0, meshes=False)
+    assert max(abs(x.length - y.length) for x, y in zip(ra, rb)) < 1e-12
