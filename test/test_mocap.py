@@ -122,3 +122,12 @@ def test_writer_refuses_non_finite_positions(tmp_path):
     with pytest.raises(ValueError, match="non-finite"):
         write_joint_states(tmp_path / "bag", np.arange(2), ["a"], np.array([[0.0], [math.nan]]))
     assert _leftovers(tmp_path) == []
+
+
+def test_play_bvh_bad_input_is_an_error_before_any_ros(tmp_path, capsys):
+    n = 4
+    clip = write_arm_clip(tmp_path / "clip.bvh", smooth_arm_angles(n), n, extra={9: "inf"})
+    assert cli(["play-bvh", str(clip), "--map", str(MIXAMO_MAP)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("muscle-ros play-bvh: ") and "not a finite number" in err
+    assert "frame 0" in err and str(clip) in err

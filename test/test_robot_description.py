@@ -141,3 +141,58 @@ def test_play_bvh_publishes_the_clip_frames(ros, tmp_path):
     assert np.array_equal(np.array([m.position for m in msgs]), mapped.positions)
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in msgs]
     assert all(b >= a for a, b in zip(stamps, stamps[1:]))
+
+
+def test_play_bvh_command_loops_until_ctrl_c(tmp_path, monkeypatch):
+    """`muscle-ros play-bvh --loop` in its own process: the frames arrive in clip order,
+    again and again, and Ctrl-C (SIGINT) ends it with exit code 0."""
+    import os
+    import random
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from conftest import Recorder
+    from mocap_helpers import MIXAMO_MAP, REPO, smooth_arm_angles, write_arm_clip
+    from muscle_ros.io.mocap import clip_joint_states
+
+    n = 12
+    clip = write_arm_clip(tmp_path / "c.bvh", smooth_arm_angles(n), n, frame_time=0.02)
+    rows = clip_joint_states(clip, MIXAMO_MAP).positions
+    domain = random.randint(1, 200)
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    executor = SingleThreadedExecutor(context=ctx)
+    node = rclpy.create_node("listener", context=ctx)
+    got = Recorder()
+    node.create_subscription(JointState, "joint_states", got, 100)
+    executor.add_node(node)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONPATH=str(REPO))
+    proc = subprocess.Popen([sys.executable, "-m", "muscle_ros.cli", "play-bvh", str(clip),
+                             "--map", str(MIXAMO_MAP), "--loop"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        end = time.monotonic() + 60.0
+        while time.monotonic() < end and proc.poll() is None and len(got) < 2 * n + 3:
+            executor.spin_once(timeout_sec=0.05)
+        assert len(got) >= 2 * n + 3, f"only {len(got)} messages (exit {proc.poll()})"
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0
+        assert "publishing 12 frames" in proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        executor.shutdown()
+        node.destroy_node()
+        ctx.try_shutdown()
+    pos = np.array([m.position for m in got.snapshot()])
+    # each message is the clip frame after the previous one's, wrapping at the end
+    index = [int(np.flatnonzero((rows == p).all(axis=1))[0]) for p in pos]
+    assert all(b == (a + 1) % n for a, b in zip(index, index[1:])), index

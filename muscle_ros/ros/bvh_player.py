@@ -12,6 +12,7 @@ from __future__ import annotations
 import sys
 
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -83,8 +84,8 @@ def play_bvh_main(args) -> int:
               "Ctrl-C stops", file=sys.stderr)
         while rclpy.ok() and not node.done:
             rclpy.spin_once(node, timeout_sec=0.1)
-    except KeyboardInterrupt:
-        pass
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass                                # Ctrl-C: rclpy's handler shut the context down
     except ValueError as exc:
         print(f"muscle-ros play-bvh: {exc}", file=sys.stderr)
         return 1
