@@ -370,3 +370,32 @@ def test_a_map_for_the_wrong_rest_pose_warns(tmp_path):
 def test_map_yaml_syntax_error_names_the_line(tmp_path):
     with pytest.raises(JointMapError, match=r"map.yaml: line 2: not valid YAML"):
         load_joint_map(_write_map(tmp_path, "axes: {x: +Z\ngroups: [\n"))
+
+
+def test_a_chain_with_a_fixed_joint_between_its_joints(tmp_path):
+    """A URDF-style chain: elbow -> fixed mount turned 90 deg -> pronation. The angles
+    still come back exactly (the fixed joint turns the later axis)."""
+    import yaml
+    from muscle_ros.io.scene_file import load_scene_text
+    doc = yaml.safe_load(BUNDLED.read_text())
+    joints = doc["skeleton"]["joints"]
+    doc["skeleton"]["bones"].append("mount")
+    k = next(i for i, j in enumerate(joints) if j["name"] == "forearm_pronation")
+    pron = joints[k]
+    pron["parent"] = "mount"
+    joints.insert(k, {"name": "mount_joint", "type": "fixed", "parent": "ulna",
+                      "child": "mount", "origin": {"xyz": pron["origin"]["xyz"],
+                                                   "rpy": [0.0, 0.0, 1.5707963267948966]}})
+    # the same axis in the world at rest, written in the turned mount frame
+    ax = np.asarray(pron["axis"])
+    pron["axis"] = [float(ax[1]), float(-ax[0]), float(ax[2])]
+    pron["origin"] = {"xyz": [0.0, 0.0, 0.0], "rpy": [0.0, 0.0, 0.0]}
+    scene = tmp_path / "scene.yaml"
+    scene.write_text(yaml.safe_dump(doc, sort_keys=False))
+    spec = load_scene_text(scene.read_text(), str(BUNDLED.parent))
+    n = 40
+    ang = smooth_arm_angles(n)
+    clip = write_arm_clip(tmp_path / "c.bvh", ang, n)        # written with the bundled scene
+    out = map_clip(read_bvh(clip), load_joint_map(MIXAMO_MAP), spec)
+    err = max(np.abs(out.positions[:, out.names.index(k)] - v).max() for k, v in ang.items())
+    assert err < 1e-9

@@ -10,8 +10,8 @@ A map file (YAML; format in ``doc/motion_capture.md``, examples in ``config/maps
         segment: RightArm            # the BVH joint whose frame is the moved segment
         relative_to_parent_of: RightShoulder   # or relative_to: Spine2
 
-Each group is a chain of one to three revolute scene joints (each the child of the
-one before). Its angles come from the rotation ``Q`` of the BVH ``segment`` relative
+Each group is a chain of one to three revolute scene joints (each below the one
+before, through fixed joints only). Its angles come from the rotation ``Q`` of the BVH ``segment`` relative
 to the BVH joint ``relative_to`` (an ancestor of it; ``relative_to_parent_of: X``
 names X's parent), in every frame:
 
@@ -256,11 +256,11 @@ def map_clip(clip: BvhClip, jmap: JointMap, spec: SceneSpec) -> MappedClip:
             if name in seen:
                 raise JointMapError(f"'{name}' is in {seen[name]} already", src, place)
             seen[name] = g.place
-            if i and j.parent != by_name[g.joints[i - 1]].child:
+            if i and _fixed_between(by_name[g.joints[i - 1]].child, j, sk_spec) is None:
                 raise JointMapError(f"'{name}' does not follow '{g.joints[i - 1]}' in the scene "
                                     f"(its parent bone is '{j.parent}', not "
-                                    f"'{by_name[g.joints[i - 1]].child}'): list a chain, "
-                                    "parent first", src, place)
+                                    f"'{by_name[g.joints[i - 1]].child}' or a bone fixed to "
+                                    "it): list a chain, parent first", src, place)
 
     q_rest = skeleton.rest.copy()
     for k, v in jmap.rest.items():
@@ -290,8 +290,11 @@ def map_clip(clip: BvhClip, jmap: JointMap, spec: SceneSpec) -> MappedClip:
         joints = [by_name[n] for n in g.joints]
         origin = np.eye(3)
         axes = []
-        for j in joints:
-            origin = origin @ rpy_matrix(np.asarray(j.rpy))
+        for i, j in enumerate(joints):
+            # fixed joints between two chain joints turn the later axes too
+            between = _fixed_between(joints[i - 1].child, j, sk_spec) if i else []
+            for f in between + [j]:
+                origin = origin @ rpy_matrix(np.asarray(f.rpy))
             axes.append(origin @ np.asarray(j.axis))
         axes = np.array(axes)
         parent_world = world[skeleton.bone_index[joints[0].parent], :3, :3]
@@ -345,6 +348,20 @@ def map_clip(clip: BvhClip, jmap: JointMap, spec: SceneSpec) -> MappedClip:
     if not np.isfinite(out.positions).all():     # cannot happen for finite input; never written
         raise JointMapError("non-finite angles computed", src)
     return out
+
+
+def _fixed_between(bone: str, joint, sk_spec) -> list | None:
+    """The fixed joints (parent first) from ``bone`` down to ``joint``'s parent bone, or
+    None when ``joint`` is not below ``bone`` through fixed joints only."""
+    parent_joint = {j.child: j for j in sk_spec.joints}
+    chain, cur = [], joint.parent
+    while cur != bone:
+        j = parent_joint.get(cur)
+        if j is None or j.type != "fixed":
+            return None
+        chain.append(j)
+        cur = j.parent
+    return chain[::-1]
 
 
 def _rest_mismatch(clip, seg, skeleton, sk_spec, joints, world, c) -> float | None:
