@@ -4,7 +4,6 @@ scene is compiled again when the description changes, frame_id follows the URDF 
 link, and a bad description keeps the old scene with a warning naming the reason.
 Also the urdf export as robot_state_publisher would publish it, and the play-bvh
 publisher."""
-import textwrap
 
 import numpy as np
 import pytest
