@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -170,7 +171,9 @@ def _motion_header(lines: list[str], source: str) -> tuple[int, int, float]:
 def _read_hierarchy(path: str, source: str, lines: list[str]):
     """bvhio's hierarchy: (names, parents, offsets, channels)."""
     try:
-        import bvhio
+        with warnings.catch_warnings():       # bvhio's own 'import glm' is deprecated by PyGLM
+            warnings.simplefilter("ignore", PendingDeprecationWarning)
+            import bvhio
     except ImportError:
         raise BvhError("reading BVH needs the pip package bvhio: pip install bvhio==1.5.4 "
                        "(rosdep has no key for it)", source) from None
