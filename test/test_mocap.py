@@ -131,3 +131,35 @@ def test_play_bvh_bad_input_is_an_error_before_any_ros(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("muscle-ros play-bvh: ") and "not a finite number" in err
     assert "frame 0" in err and str(clip) in err
+
+
+def test_bag_messages_sent_to_the_live_node_give_the_lengths_of_the_angles(ros, tmp_path):
+    """The end-to-end target through ROS: clip -> bvh2bag -> the bag's messages published
+    to a running muscle node -> its diagnostics' lengths (9 significant digits) equal the
+    lengths a Scene gives for the original angles, to 1e-9 m."""
+    from muscle_ros.scene import Scene
+    n = 12
+    ang = smooth_arm_angles(n, phase=2.0)
+    clip = write_arm_clip(tmp_path / "clip.bvh", ang, n, frame_time=0.05)
+    bag = tmp_path / "bag"
+    bvh_to_bag(clip, MIXAMO_MAP, bag)
+    stamps, names, pos = read_joint_states(bag)
+    offline = Scene.from_file(BUNDLED)
+    offline.update({j: v[0] for j, v in ang.items()}, 0.0, meshes=False)   # numba compile
+    node = ros.start_muscle_node(scene_yaml=None, scene_file=str(BUNDLED))
+    diags = ros.listen_diagnostics()
+    ros.wait_connected(node, markers=False)
+    offline = Scene.from_file(BUNDLED)
+    worst = 0.0
+    for k in range(n):
+        msg = ros.joint_state(dict(zip(names, pos[k])), t=stamps[k] * 1e-9)
+        ros.send(diags, msg=msg)
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        (arr, *_) = [a for a in diags.snapshot()
+                     if (a.header.stamp.sec, a.header.stamp.nanosec) == stamp]
+        live = {s.name.split(": ")[-1]: float({kv.key: kv.value for kv in s.values}["length"])
+                for s in arr.status}
+        expect = offline.update({j: v[k] for j, v in ang.items()}, t=k * 0.05, meshes=False)
+        for m in expect:
+            worst = max(worst, abs(live[m.name] - m.length))
+    assert worst < 1e-9, worst
