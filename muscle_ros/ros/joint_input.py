@@ -36,7 +36,7 @@ from itertools import islice
 
 import numpy as np
 
-__all__ = ["JointInput", "JointSample", "stamp_to_seconds"]
+__all__ = ["JointInput", "JointSample", "LatestPosture", "stamp_to_seconds"]
 
 OK = "ok"
 EMPTY = "empty"
@@ -174,3 +174,42 @@ class JointInput:
             self.last_t = t
         return JointSample(OK, out, t, stamped, bad, reset, jump, _names=names, _known=known,
                            **base)
+
+
+class LatestPosture:
+    """Accepted samples the node has not yet run an update for: latest wins.
+
+    When messages arrive faster than the model runs, the node takes every message
+    that is waiting (cheap: a check each) and runs one update for all of them:
+    :meth:`add` merges each sample's positions into the pending posture (a later
+    value of a joint replaces an earlier one; a joint only an earlier message
+    named keeps that message's value, as it would have had the node run every
+    message), and the newest sample's time and stamp win. :meth:`take` returns the
+    merged posture and how many samples it stands for; all but one of them are
+    *skipped* (the node counts them). Nothing accumulates beyond one dict of the
+    scene's joints.
+    """
+
+    __slots__ = ("positions", "t", "stamp", "count")
+
+    def __init__(self):
+        self.positions: dict = {}
+        self.t: float | None = None
+        self.stamp: tuple = (0, 0)
+        self.count = 0
+
+    def __len__(self) -> int:
+        return self.count
+
+    def add(self, sample: JointSample, stamp) -> None:
+        """Merge one accepted ``sample`` whose message carried ``stamp`` (sec, nanosec)."""
+        self.positions.update(sample.positions)
+        self.t, self.stamp = sample.t, (int(stamp[0]), int(stamp[1]))
+        self.count += 1
+
+    def take(self) -> tuple[dict, float | None, tuple, int]:
+        """``(positions, t, stamp, count)`` of the pending posture, and empty the slot;
+        ``count`` is 0 when nothing was pending."""
+        out = (self.positions, self.t, self.stamp, self.count)
+        self.positions, self.t, self.stamp, self.count = {}, None, (0, 0), 0
+        return out

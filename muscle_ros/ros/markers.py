@@ -13,7 +13,13 @@ per muscle and turns an update's result into Marker bytes:
 * with ``strain_colors``: per-vertex colours from the core's one strain colour
   map (:func:`muscle_ros.model.mesh.strain_colors`: white at rest length, blue
   at the muscle's shortening limit, red at its lengthening limit), the alpha of
-  the ``color`` parameter.
+  the ``color`` parameter in every vertex and ``Marker.color.a`` 1. RViz draws a
+  vertex with ``Marker.color.a * colors[i].a`` and turns blending on only when a
+  *vertex* alpha is below 1: the alpha belongs in the vertices, once.
+
+:meth:`MuscleMarkers.encode_changed` leaves out the muscles whose mesh moved
+less than a tolerance since they were last sent, and remembers every muscle's
+last Marker so that the latched array still holds the whole scene.
 
 :func:`apply_lod` rewrites a scene spec's mesh resolution (the ``lod``
 parameter) before the scene is compiled.
@@ -118,9 +124,11 @@ class MuscleMarkers:
                       for n in self.names}
         self._frame_id = frame_id
         self._color = [float(c) for c in color]
-        self.strain = bool(strain)
-        self._encoders = {n: TriangleListEncoder(n, 0, frame_id, self._color)
+        self._strain = bool(strain)
+        self._encoders = {n: TriangleListEncoder(n, 0, frame_id, self._marker_rgba())
                           for n in self.names}
+        self._sent_vertices: dict = {}   # muscle -> vertices (V, 3) of its last Marker sent
+        self._sent: dict = {}            # muscle -> its last Marker sent (bytes)
 
     @property
     def frame_id(self) -> str:
@@ -139,8 +147,27 @@ class MuscleMarkers:
     @color.setter
     def color(self, rgba) -> None:
         self._color = [float(c) for c in rgba]
+        self._recolor()
+
+    @property
+    def strain(self) -> bool:
+        return self._strain
+
+    @strain.setter
+    def strain(self, on: bool) -> None:
+        self._strain = bool(on)
+        self._recolor()
+
+    def _marker_rgba(self) -> list:
+        """``Marker.color``: the ``color`` parameter; alpha 1 when the vertices carry
+        colours (they carry the alpha then, see the module's text)."""
+        return self._color[:3] + [1.0] if self._strain else list(self._color)
+
+    def _recolor(self) -> None:
+        rgba = self._marker_rgba()
         for enc in self._encoders.values():
-            enc.color_rgba = self._color
+            if list(enc.color_rgba) != rgba:
+                enc.color_rgba = rgba
 
     def _colors(self, name: str, vertex_e) -> np.ndarray:
         lo, hi = self.ranges[name]
@@ -174,11 +201,40 @@ class MuscleMarkers:
 
     def encode(self, result, sec: int, nanosec: int) -> list:
         """Marker bytes of every muscle of ``result``, stamped ``sec``/``nanosec``."""
-        out = []
+        return self.encode_changed(result, sec, nanosec, 0.0)[0]
+
+    def encode_changed(self, result, sec: int, nanosec: int, tolerance: float) -> tuple:
+        """``(markers, unchanged)``: Marker bytes of the muscles of ``result`` whose
+        vertices moved more than ``tolerance`` (m, the largest distance of a vertex
+        from where it was in the muscle's last Marker sent; <= 0: every muscle), and
+        how many muscles were left out. A muscle never sent, or whose vertex count
+        changed, is always sent. What is returned counts as sent (:attr:`sent`)."""
+        out, unchanged = [], 0
         for r in result:
             pts, cols, tris = self.geometry(r)
-            out.append(self._encoders[r.name].encode(sec, nanosec, pts, cols, indices=tris))
-        return out
+            if tolerance > 0:
+                last = self._sent_vertices.get(r.name)
+                if last is not None and last.shape == pts.shape and len(pts) and \
+                        float(np.einsum("ij,ij->i", pts - last, pts - last).max()) \
+                        <= tolerance * tolerance:
+                    unchanged += 1
+                    continue
+                self._sent_vertices[r.name] = np.array(pts, dtype=np.float64)
+            data = self._encoders[r.name].encode(sec, nanosec, pts, cols, indices=tris)
+            self._sent[r.name] = data
+            out.append(data)
+        return out, unchanged
+
+    @property
+    def sent(self) -> list:
+        """The last Marker sent of every muscle that has been sent, in scene order."""
+        return [self._sent[n] for n in self.names if n in self._sent]
+
+    def forget(self) -> None:
+        """Forget what was sent: the next :meth:`encode_changed` sends every muscle
+        (after a change of colour, frame or mesh rule, or a DELETEALL)."""
+        self._sent_vertices.clear()
+        self._sent.clear()
 
     def delete_all(self, sec: int, nanosec: int) -> bytes:
         """A DELETEALL Marker in this frame (clears what a previous scene left)."""

@@ -12,8 +12,9 @@ public ``Scene`` API (``update``, ``set_options``, ``set_joints``,
 Topics (relative names, so a namespace or remapping moves them):
 
 =========================  ==============================  ==========================
-``joint_states``  (sub)    sensor_msgs/JointState          sensor-data QoS, overridable
+``joint_states``  (sub)    sensor_msgs/JointState          best effort, keep last 100, overridable
 ``muscle_markers``         visualization_msgs/Marker       TRIANGLE_LIST per muscle, reliable
+``muscle_markers_stream``  visualization_msgs/MarkerArray  one per update (``marker_array``)
 ``muscle_markers_array``   visualization_msgs/MarkerArray  latched (transient local)
 ``muscle_diagnostics``     diagnostic_msgs/DiagnosticArray one status per muscle per update
 ``/diagnostics``           diagnostic_msgs/DiagnosticArray aggregate, ``diagnostics_rate`` Hz
@@ -22,11 +23,18 @@ Topics (relative names, so a namespace or remapping moves them):
 
 Parameters are documented in ``doc/node.md`` and ``config/muscle_node.yaml``.
 
-Work per message is only what is needed: a subset of muscles (``muscles``),
+Latest wins: when JointState comes faster than the model runs, the callback
+takes every message waiting in the subscription's queue, checks each (cheap) and
+runs one update for the newest posture; the others are counted as ``skipped``
+(``NodeStats``, ``/diagnostics``). Nothing queues beyond the subscription's
+keep-last depth, and an input waits at most one update.
+
+Work per update is only what is needed: a subset of muscles (``muscles``),
 no recomputation of an identical posture (the core's ``recomputed`` flag) and
 no republication of identical markers, meshes only while somebody subscribes
 to a marker topic and only on the updates that are published
-(``max_marker_rate``); action lines and diagnostics run on every message.
+(``max_marker_rate``, default 30 Hz), only the muscles that moved
+(``resend_tolerance``); action lines and diagnostics run on every update.
 
 Ctrl-C (SIGINT) and SIGTERM only *request* a stop: :func:`main` leaves its spin
 loop at the next wake-up (at most :data:`SPIN_PERIOD_SEC` later), destroys the
@@ -86,8 +94,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
@@ -100,7 +107,7 @@ from ..model.options import JOINT_LIMIT_POLICIES, TIME_STEP_RANGE
 from ..model.spec import SOLVER_MODES
 from ..scene import Scene, bundled_scene_path
 from . import diagnostics as diag
-from .joint_input import EMPTY, INVALID, MISMATCH, NO_POSITIONS, JointInput
+from .joint_input import EMPTY, INVALID, MISMATCH, NO_POSITIONS, JointInput, LatestPosture
 from .marker_codec import encode_marker_array
 from .markers import MuscleMarkers, apply_lod
 
@@ -119,8 +126,16 @@ IDLE_SEC = 0.05
 STAMP_SLACK_SEC = 1e-9
 #: Longest wait of main()'s spin loop, so a stop request is seen this soon.
 SPIN_PERIOD_SEC = 0.1
-#: Queue depths: markers (reliable), latched array, diagnostics.
-MARKER_DEPTH, ARRAY_DEPTH, DIAGNOSTICS_DEPTH = 20, 1, 10
+#: Queue depths: markers (reliable), latched array, streamed arrays, diagnostics.
+MARKER_DEPTH, ARRAY_DEPTH, STREAM_DEPTH, DIAGNOSTICS_DEPTH = 20, 1, 5, 10
+#: Keep-last depth of the joint_states subscription: the most messages one callback
+#: takes (latest wins); more than that arrive only when an update takes longer than
+#: 100 ms at 1 kHz, and the middleware then drops the oldest, uncounted.
+INPUT_DEPTH = 100
+#: Default ``max_marker_rate`` (Hz): RViz renders at most 30 frames a second by default
+#: (Global Options -> Frame Rate), so more marker sets are never seen; fewer leave
+#: time for the model at a fast input (a set costs a few ms, see doc/node.md).
+DEFAULT_MARKER_RATE = 30.0
 from ..model.mesh import RULES as VOLUME_RULES  # noqa: E402
 DEFAULT_COLOR = [0.80, 0.25, 0.25, 1.0]
 
@@ -204,6 +219,7 @@ class NodeStats:
     recomputed: int = 0          # of those, postures actually recomputed
     empty: int = 0               # empty messages ignored
     dropped: int = 0             # messages dropped (mismatch, no positions, invalid)
+    skipped: int = 0             # accepted messages a newer one superseded before an update
     non_finite: int = 0          # messages with a non-finite value for a known joint
     time_resets: int = 0         # time went backwards
     bad_results: int = 0         # updates whose result was not finite (not published)
@@ -213,7 +229,8 @@ class NodeStats:
     steps_clamped: int = 0       # dynamic updates whose gap was clamped to max_steps
     mesh_updates: int = 0        # scene.update calls that asked for meshes
     line_updates: int = 0        # scene.update calls without meshes
-    marker_batches: int = 0      # times the markers (all muscles) were published
+    marker_batches: int = 0      # times the markers were published
+    unchanged: int = 0           # muscle markers not re-sent (moved < resend_tolerance)
     diagnostics: int = 0         # per-update diagnostic arrays published
     warnings: dict = field(default_factory=dict)   # kind -> warnings logged
 
@@ -274,9 +291,16 @@ PARAMETERS = {
         constraints=f"0 or within [{TIME_STEP_RANGE[0]:g}, {TIME_STEP_RANGE[1]:g}]")),
     "max_gap": (0.0, _descriptor("Longest time gap integrated in dynamic mode (s); "
                                  "0: the scene's.", frange=(0.0, 60.0))),
-    "max_marker_rate": (0.0, _descriptor(
-        "Most marker publications per second of message time; 0: every update.",
-        frange=(0.0, 1000.0))),
+    "max_marker_rate": (DEFAULT_MARKER_RATE, _descriptor(
+        "Most marker publications per second of message time; 0: every update. The "
+        "default, 30, is RViz's default frame rate.", frange=(0.0, 1000.0))),
+    "marker_array": (False, _descriptor(
+        "Publish one MarkerArray per update on muscle_markers_stream instead of a Marker "
+        "per muscle on muscle_markers.")),
+    "resend_tolerance": (0.0, _descriptor(
+        "A muscle whose mesh moved less than this (m, largest vertex displacement) since "
+        "its last Marker is not sent again; 0: every muscle on every marker update.",
+        frange=(0.0, 1.0))),
     "strain_colors": (False, _descriptor(
         "Per-vertex colours from the strain (blue shortened, red lengthened).")),
     "color": (list(DEFAULT_COLOR), _descriptor(
@@ -298,7 +322,8 @@ _RELOAD_KEYS = ("scene_file", "scene_yaml", "muscles")
 _SOLVER_KEYS = ("mode", "tolerance", "max_iterations", "time_step", "max_gap")
 _OPTION_KEYS = _SOLVER_KEYS + ("volume_rule", "strain_colors", "joint_limits")
 #: Parameters that change what the markers look like.
-_MARKER_KEYS = ("frame_id", "color", "strain_colors", "volume_rule")
+_MARKER_KEYS = ("frame_id", "color", "strain_colors", "volume_rule", "marker_array",
+                "resend_tolerance")
 
 
 def _validate(cfg: dict) -> str | None:
@@ -346,6 +371,8 @@ class MuscleNode(Node):
         self._markers_current = False
         self._delete_pending = True       # clear what a previous run left in RViz
         self._array_blobs = None          # the newest scene for the latched array
+        self._pending = LatestPosture()   # accepted input not yet updated for
+        self._subscribers_seen = 0        # marker subscribers at the last look
         self._volumes = diag.VolumeRatios()
         self._array_sent = -math.inf      # monotonic time of the last array
         self._last_stamp = (0, 0)
@@ -364,11 +391,20 @@ class MuscleNode(Node):
                                                  qos_overriding_options=overridable)
         self._array_pub = self.create_publisher(MarkerArray, "muscle_markers_array", latched,
                                                 qos_overriding_options=overridable)
+        self._stream_pub = self.create_publisher(MarkerArray, "muscle_markers_stream",
+                                                 QoSProfile(depth=STREAM_DEPTH,
+                                                            reliability=ReliabilityPolicy.RELIABLE,
+                                                            history=HistoryPolicy.KEEP_LAST),
+                                                 qos_overriding_options=overridable)
         self._diag_pub = self.create_publisher(DiagnosticArray, "muscle_diagnostics",
                                                DIAGNOSTICS_DEPTH)
         self._agg_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_DEPTH)
+        # best effort, keep last INPUT_DEPTH: the callback takes whatever waits (latest
+        # wins), so the depth only bounds what can be counted as skipped
         self._sub = self.create_subscription(
-            JointState, "joint_states", self._on_joint_state, qos_profile_sensor_data,
+            JointState, "joint_states", self._on_joint_state,
+            QoSProfile(depth=INPUT_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT,
+                       durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST),
             qos_overriding_options=QoSOverridingOptions.with_default_policies())
         self._reload_srv = self.create_service(Trigger, "~/reload", self._on_reload)
         self._housekeeping = self.create_timer(HOUSEKEEPING_SEC, self._on_housekeeping)
@@ -470,15 +506,23 @@ class MuscleNode(Node):
                 self._set_agg_timer(cfg["diagnostics_rate"])
             if changed & set(_MARKER_KEYS):
                 self._markers_current = False
+                markers.forget()
         return SetParametersResult(successful=True)
 
     # -- input --------------------------------------------------------------
     def _on_joint_state(self, msg: JointState) -> None:
+        """Latest wins: check this message and every one already waiting behind it
+        (each check is cheap), then run one update for the newest posture.
+        """
         now = self.get_clock().now().nanoseconds * 1e-9
         with self._lock:
             try:
-                self._handle(msg, now)
+                self._intake(msg, now)
+                for waiting in self._waiting():
+                    self._intake(waiting, now)
+                self._run_pending()
             except Exception as exc:        # noqa: BLE001 - input never kills the node
+                self._pending.take()
                 self.stats.errors += 1
                 if self._throttle.ready("error"):
                     self.stats.warned("error")
@@ -490,7 +534,24 @@ class MuscleNode(Node):
                 except Exception:           # noqa: BLE001
                     pass
 
-    def _handle(self, msg: JointState, now: float) -> None:
+    def _waiting(self):
+        """The JointState messages already in the subscription's queue, oldest first,
+        at most :data:`INPUT_DEPTH` (taken as the executor would take them; rclpy has
+        no public call for it, so without it the node runs one message per callback)."""
+        handle = getattr(self._sub, "handle", None)
+        take = getattr(handle, "take_message", None)
+        if take is None:
+            return
+        for _ in range(INPUT_DEPTH):
+            with handle:
+                taken = take(JointState, False)
+            if taken is None:
+                return
+            yield taken[0]
+
+    def _intake(self, msg: JointState, now: float) -> None:
+        """Check one message, count and warn (throttled) about what is wrong with it,
+        and merge an accepted one into the pending posture."""
         st, m = self.stats, self._m
         st.received += 1
         stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
@@ -534,11 +595,20 @@ class MuscleNode(Node):
                 st.warned("time_reset")
                 log.warning(f"time went backwards by {sample.time_jump:.3f} s (a bag loop?): "
                             "dynamic state reset", throttle_duration_sec=THROTTLE_SEC)
-        t = sample.t
+        self._pending.add(sample, stamp)
+
+    def _run_pending(self) -> None:
+        """One update for the pending posture (if any): action lines and diagnostics
+        always, meshes and markers when due (``max_marker_rate``) and wanted."""
+        positions, t, stamp, count = self._pending.take()
+        if count == 0:
+            return
+        st = self.stats
+        st.skipped += count - 1
         want = self._gate.due(t) and self._marker_subscribers() > 0
         st.updates += 1
         self._last_input_mono = time.monotonic()
-        result = self._update(sample.positions, t, want, stamp)
+        result = self._update(positions, t, want, stamp)
         if result is None:
             return
         self._last_stamp, self._last_t = stamp, t
@@ -584,7 +654,15 @@ class MuscleNode(Node):
                             throttle_duration_sec=THROTTLE_SEC)
 
     def _marker_subscribers(self) -> int:
-        return self._marker_pub.get_subscription_count() + self._array_pub.get_subscription_count()
+        """Subscribers of the marker topics. One more than last time: the next markers
+        send every muscle (a new subscriber has seen none of them)."""
+        n = (self._marker_pub.get_subscription_count() + self._stream_pub.get_subscription_count()
+             + self._array_pub.get_subscription_count())
+        if n > self._subscribers_seen:
+            self._m.markers.forget()
+            self._markers_current = False
+        self._subscribers_seen = n
+        return n
 
     def _update(self, positions: dict, t, meshes: bool, stamp):
         """One core update; the result, or None when it must not be published.
@@ -623,22 +701,30 @@ class MuscleNode(Node):
         self.stats.diagnostics += 1
 
     def _publish_markers(self, result, stamp) -> None:
-        markers = self._m.markers
+        """The markers of ``result``: a Marker per muscle on ``muscle_markers``, or one
+        MarkerArray on ``muscle_markers_stream`` (``marker_array``); with
+        ``resend_tolerance`` only the muscles that moved more than it."""
+        markers, cfg, st = self._m.markers, self._cfg, self.stats
         sec, nsec = stamp
-        blobs = [markers.delete_all(sec, nsec)] + markers.encode(result, sec, nsec)
-        if self._delete_pending:
-            self._marker_pub.publish(blobs[0])
+        blobs, unchanged = markers.encode_changed(result, sec, nsec, cfg["resend_tolerance"])
+        st.unchanged += unchanged
+        if self._delete_pending:        # clear what a previous run or scene left in RViz
+            blobs.insert(0, markers.delete_all(sec, nsec))
             self._delete_pending = False
-        for data in blobs[1:]:
-            self._marker_pub.publish(data)
-        # the latched array is the whole scene (DELETEALL first, then every muscle) for
-        # late subscribers: refreshed at most every ARRAY_PERIOD s of wall time, the
-        # housekeeping timer sends the newest one when a refresh was held back
-        self._array_blobs = blobs
+        if cfg["marker_array"]:
+            if blobs:
+                self._stream_pub.publish(encode_marker_array(blobs))
+        else:
+            for data in blobs:
+                self._marker_pub.publish(data)
+        # the latched array is the whole scene (DELETEALL first, then every muscle's last
+        # Marker) for late subscribers: refreshed at most every ARRAY_PERIOD s of wall
+        # time, the housekeeping timer sends the newest one when a refresh was held back
+        self._array_blobs = [markers.delete_all(sec, nsec)] + markers.sent
         if time.monotonic() - self._array_sent >= ARRAY_PERIOD:
             self._publish_array()
         self._markers_current = True
-        self.stats.marker_batches += 1
+        st.marker_batches += 1
 
     def _publish_array(self) -> None:
         if self._array_blobs is not None:
@@ -695,6 +781,7 @@ class MuscleNode(Node):
             values = [("scene", m.label), ("muscles", " ".join(m.scene.muscle_names)),
                       ("update_rate", diag.fmt(rate)), ("received", diag.fmt(st.received)),
                       ("updates", diag.fmt(st.updates)), ("recomputed", diag.fmt(st.recomputed)),
+                      ("skipped", diag.fmt(st.skipped)),
                       ("dropped", diag.fmt(st.dropped)), ("non_finite", diag.fmt(st.non_finite)),
                       ("time_resets", diag.fmt(st.time_resets)),
                       ("not_converged", diag.fmt(st.not_converged)),
@@ -702,6 +789,7 @@ class MuscleNode(Node):
                       ("steps_clamped", diag.fmt(st.steps_clamped)),
                       ("marker_batches", diag.fmt(st.marker_batches)),
                       ("mesh_updates", diag.fmt(st.mesh_updates)),
+                      ("markers_unchanged", diag.fmt(st.unchanged)),
                       ("marker_subscribers", diag.fmt(self._marker_subscribers()))]
             statuses = [diag.to_status(f"{name}: model", level, msg, m.label, values)]
             statuses += [diag.report_status(r, name, m.label) for r in self._reports]
