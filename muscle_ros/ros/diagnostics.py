@@ -23,14 +23,17 @@ Conventions (PlotJuggler and rqt_runtime_monitor read them):
 """
 from __future__ import annotations
 
+import functools
 import math
+import struct
 from dataclasses import dataclass, field
 
 import numpy as np
 
 __all__ = [
     "OK", "WARN", "ERROR", "STALE",
-    "MuscleReport", "muscle_report", "result_is_finite", "VolumeRatios", "stamp_text",
+    "MuscleReport", "muscle_report", "SceneReports", "encode_diagnostic_array",
+    "result_is_finite", "VolumeRatios", "stamp_text",
     "to_status", "diagnostic_array", "level_byte",
 ]
 
@@ -75,7 +78,26 @@ def result_is_finite(result) -> bool:
     """True when every number the node would publish for ``result`` (an
     ``UpdateResult``) is finite: per muscle the nodes, length, rest length,
     elongations, residual and, when present, the mesh vertices, colours and
-    volumes. The node runs this once per update, before it publishes anything."""
+    volumes. The node runs this once per update, before it publishes anything.
+
+    With the scene-wide arrays of the result (``result.arrays``) the per-node and
+    per-vertex arrays are checked whole, a few reductions per update instead of a
+    few per muscle; the elongations per muscle (the scene's array also holds the
+    gaps between muscles, which are not published)."""
+    arrays = getattr(result, "arrays", None)
+    if arrays is not None:
+        for name in ("nodes", "lengths", "residual", "frames", "vertices", "colors"):
+            v = getattr(arrays, name, None)
+            if v is not None and not _finite(v):
+                return False
+        for m in result:
+            if not (math.isfinite(m.rest_length) and _finite(m.elongation)):
+                return False
+            for name in ("volume", "rest_volume"):
+                v = getattr(m, name, None)
+                if v is not None and not math.isfinite(v):
+                    return False
+        return True
     for m in result:
         if not (math.isfinite(m.length) and math.isfinite(m.rest_length)
                 and math.isfinite(m.residual)):
@@ -154,15 +176,21 @@ def muscle_report(m, shortening: float, lengthening: float, volume=None) -> Musc
         e_min, e_max, e_mean = float(e.min()), float(e.max()), float(e.mean())
     else:
         e_min = e_max = e_mean = ratio
+    return _report(m.name, length, rest, ratio, e_min, e_max, e_mean, volume,
+                   int(m.iterations), float(m.residual), bool(getattr(m, "converged", True)),
+                   shortening, lengthening)
+
+
+def _report(name, length, rest, ratio, e_min, e_max, e_mean, volume, iterations, residual,
+            converged, shortening, lengthening) -> MuscleReport:
+    """:func:`muscle_report` from its numbers (the one place levels and texts are made)."""
     raw = [("length", length), ("rest_length", rest), ("length_ratio", ratio),
            ("elongation_min", e_min), ("elongation_max", e_max), ("elongation_mean", e_mean)]
     stamp = None
     if volume is not None:
         raw.append(("volume_ratio", float(volume[0])))
         stamp = stamp_text(*volume[1])
-    converged = bool(getattr(m, "converged", True))
-    raw += [("iterations", int(m.iterations)), ("residual", float(m.residual)),
-            ("converged", int(converged))]
+    raw += [("iterations", iterations), ("residual", residual), ("converged", int(converged))]
     values, bad = [], []
     for key, val in raw:
         if isinstance(val, int) or math.isfinite(val):
@@ -186,9 +214,117 @@ def muscle_report(m, shortening: float, lengthening: float, volume=None) -> Musc
         level, msg = OK, f"{ratio:.3f} x rest length"
     if not converged and level != ERROR:
         level = WARN
-        msg = (f"did not converge (residual {float(m.residual):.3g} after "
-               f"{int(m.iterations)} iterations); {msg}")
-    return MuscleReport(m.name, level, msg, values, ratio)
+        msg = (f"did not converge (residual {residual:.3g} after "
+               f"{iterations} iterations); {msg}")
+    return MuscleReport(name, level, msg, values, ratio)
+
+
+class SceneReports:
+    """:func:`muscle_report` for every muscle of an update at once: the numbers of all
+    muscles come from a few numpy operations on arrays of the whole scene (one
+    ``reduceat`` per statistic over the concatenated elongations) instead of a handful
+    of small-array reductions per muscle; levels and texts are :func:`muscle_report`'s.
+
+    ranges : muscle -> (shortening, lengthening).
+    """
+
+    def __init__(self, ranges: dict):
+        self.ranges = dict(ranges)
+        self._shape = None           # (muscle names, reduceat starts, counts)
+
+    def __call__(self, result, volumes: "VolumeRatios | None" = None) -> list:
+        """The reports of ``result`` (an ``UpdateResult``), in its muscle order."""
+        ms = list(result)
+        parts = [m.elongation for m in ms]
+        names = tuple(m.name for m in ms)
+        if self._shape is None or self._shape[0] != names or \
+                any(len(p) != c for p, c in zip(parts, self._shape[2])):
+            counts = np.array([len(p) for p in parts], dtype=np.intp)
+            starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.intp)
+            self._shape = (names, starts, counts)
+        _, starts, counts = self._shape
+        length = np.array([m.length for m in ms], dtype=np.float64)
+        rest = np.array([m.rest_length for m in ms], dtype=np.float64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(rest > 0, length / np.where(rest > 0, rest, 1.0), np.nan)
+        e_min, e_max, e_mean = ratio.copy(), ratio.copy(), ratio.copy()
+        has = counts > 0
+        if has.any():
+            e = np.concatenate(parts).astype(np.float64, copy=False)
+            at = starts[has]
+            e_min[has] = np.minimum.reduceat(e, at)
+            e_max[has] = np.maximum.reduceat(e, at)
+            e_mean[has] = np.add.reduceat(e, at) / counts[has]
+        out = []
+        for i, m in enumerate(ms):
+            lo, hi = self.ranges[m.name]
+            out.append(_report(m.name, float(length[i]), float(rest[i]), float(ratio[i]),
+                               float(e_min[i]), float(e_max[i]), float(e_mean[i]),
+                               volumes.get(m.name) if volumes is not None else None,
+                               int(m.iterations), float(m.residual),
+                               bool(getattr(m, "converged", True)), lo, hi))
+        return out
+
+
+# -- serialized DiagnosticArray ---------------------------------------------------
+_U32 = struct.Struct("<I")
+_STAMP = struct.Struct("<iI")
+_LEVEL = {k: bytes((v,)) for k, v in _SEVERITY.items()}
+
+
+def _cdr_string(text: str) -> bytes:
+    """The CDR string ``text`` (uint32 length with the NUL, UTF-8, NUL), padded at its
+    end to a multiple of 4 bytes: every string of a DiagnosticArray starts 4-aligned
+    (after a uint32, a padded string, or an octet and its 3 padding bytes)."""
+    raw = text.encode("utf-8")
+    if b"\x00" in raw:
+        raise ValueError(f"string {text!r} contains a NUL character")
+    n = len(raw) + 1
+    return _U32.pack(n) + raw + b"\x00" * (1 + (-(4 + n)) % 4)
+
+
+#: the padded CDR of names, keys and hardware ids (the same on every update)
+_cdr_constant = functools.lru_cache(maxsize=4096)(_cdr_string)
+
+
+def encode_diagnostic_array(reports, node_name: str, hardware_id: str, sec: int,
+                            nanosec: int, frame_id: str = "") -> bytes:
+    """The serialized ``diagnostic_msgs/DiagnosticArray`` (little-endian CDR, what
+    ``Publisher.publish`` takes as bytes) of ``reports`` (:class:`MuscleReport`),
+    each a status named ``"<node_name>: <muscle>"``: the message
+    :func:`report_status` / :func:`diagnostic_array` build, without a Python object
+    per key/value (an update of a 10-muscle scene has 120 of them)."""
+    const, text = _cdr_constant, _cdr_string
+    hw = const(hardware_id or "muscle_ros")
+    parts = [_STAMP.pack(int(sec), int(nanosec)), const(frame_id), _U32.pack(len(reports))]
+    size = sum(map(len, parts))            # body bytes so far (alignment counts from 0)
+    ends_in_string = False                 # parts[-1] is a string (a value), padded
+    for r in reports:
+        # level is one octet, unaligned: it follows the previous string's last byte, and
+        # the 4-aligned name follows it after padding
+        if ends_in_string:
+            size -= _unpad(parts)
+        parts.append(_LEVEL[r.level] + b"\x00" * ((-(size + 1)) % 4))
+        size += len(parts[-1])
+        status = [const(f"{node_name}: {r.muscle}"), text(r.message), hw,
+                  _U32.pack(len(r.values))]
+        for key, value in r.values:
+            status += (const(key), text(value))
+        parts += status
+        size += sum(map(len, status))
+        ends_in_string = bool(r.values)
+    if ends_in_string:
+        _unpad(parts)                      # no padding after the message's last string
+    return b"\x00\x01\x00\x00" + b"".join(parts)
+
+
+def _unpad(parts: list) -> int:
+    """Drop the padding after the string ``parts[-1]``; returns how many bytes."""
+    last = parts[-1]
+    pad = len(last) - 4 - _U32.unpack_from(last)[0]
+    if pad:
+        parts[-1] = last[:len(last) - pad]
+    return pad
 
 
 def level_byte(level: str) -> bytes:

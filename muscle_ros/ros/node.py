@@ -136,6 +136,10 @@ INPUT_DEPTH = 100
 #: (Global Options -> Frame Rate), so more marker sets are never seen; fewer leave
 #: time for the model at a fast input (a set costs a few ms, see doc/node.md).
 DEFAULT_MARKER_RATE = 30.0
+#: Default ``max_lag`` (s): the latency a 1 kHz stream may see (its target p99) and half
+#: a 100 Hz period. Messages that arrive together (a burst) are all run while they are
+#: this fresh; only a node that has fallen behind skips.
+DEFAULT_MAX_LAG = 0.005
 from ..model.mesh import RULES as VOLUME_RULES  # noqa: E402
 DEFAULT_COLOR = [0.80, 0.25, 0.25, 1.0]
 
@@ -247,6 +251,7 @@ class _Loaded:
     joint_input: JointInput
     markers: MuscleMarkers
     rest_joints: dict            # joint -> value at rest (where an update error returns)
+    reports: diag.SceneReports   # the per-muscle diagnostics of an update
     unknown_reported: bool = False
 
 
@@ -294,6 +299,10 @@ PARAMETERS = {
     "max_marker_rate": (DEFAULT_MARKER_RATE, _descriptor(
         "Most marker publications per second of message time; 0: every update. The "
         "default, 30, is RViz's default frame rate.", frange=(0.0, 1000.0))),
+    "max_lag": (DEFAULT_MAX_LAG, _descriptor(
+        "Latest wins: a JointState that waited longer than this (s) while a newer one "
+        "waits gets no update of its own (its joints go into the newer one's; counted as "
+        "skipped). 0: only ever the newest.", frange=(0.0, 10.0))),
     "marker_array": (False, _descriptor(
         "Publish one MarkerArray per update on muscle_markers_stream instead of a Marker "
         "per muscle on muscle_markers.")),
@@ -451,7 +460,7 @@ class MuscleNode(Node):
                                 cfg["color"], cfg["strain_colors"])
         last_t = self._m.joint_input.last_t if hasattr(self, "_m") else None
         return _Loaded(scene, label, JointInput(scene.joint_names, last_t), markers,
-                       scene.joint_positions())
+                       scene.joint_positions(), diag.SceneReports(markers.ranges))
 
     def _install(self, new: _Loaded) -> None:
         """Swap in a new scene, keeping the joint positions the old one had."""
@@ -510,17 +519,21 @@ class MuscleNode(Node):
         return SetParametersResult(successful=True)
 
     # -- input --------------------------------------------------------------
-    def _on_joint_state(self, msg: JointState) -> None:
-        """Latest wins: check this message and every one already waiting behind it
-        (each check is cheap), then run one update for the newest posture.
+    def _on_joint_state(self, msg: JointState, info=None) -> None:
+        """Take this message and every one already waiting behind it, and run them in
+        order; one that waited longer than ``max_lag`` while a newer one waits is only
+        checked and merged into the next update (latest wins, counted as skipped).
         """
-        now = self.get_clock().now().nanoseconds * 1e-9
         with self._lock:
             try:
-                self._intake(msg, now)
-                for waiting in self._waiting():
-                    self._intake(waiting, now)
-                self._run_pending()
+                batch = [(msg, info)]
+                batch.extend(self._waiting())
+                last = len(batch) - 1
+                lag = self._cfg["max_lag"]
+                for i, (m, mi) in enumerate(batch):
+                    self._intake(m, self.get_clock().now().nanoseconds * 1e-9)
+                    if i == last or _waited(mi) <= lag:
+                        self._run_pending()
             except Exception as exc:        # noqa: BLE001 - input never kills the node
                 self._pending.take()
                 self.stats.errors += 1
@@ -535,9 +548,10 @@ class MuscleNode(Node):
                     pass
 
     def _waiting(self):
-        """The JointState messages already in the subscription's queue, oldest first,
-        at most :data:`INPUT_DEPTH` (taken as the executor would take them; rclpy has
-        no public call for it, so without it the node runs one message per callback)."""
+        """``(message, info)`` of the JointState messages already in the subscription's
+        queue, oldest first, at most :data:`INPUT_DEPTH` (taken as the executor takes
+        them; rclpy has no public call for it, and without one the node takes one
+        message per callback and the middleware's keep-last depth bounds the queue)."""
         handle = getattr(self._sub, "handle", None)
         take = getattr(handle, "take_message", None)
         if take is None:
@@ -547,7 +561,7 @@ class MuscleNode(Node):
                 taken = take(JointState, False)
             if taken is None:
                 return
-            yield taken[0]
+            yield taken
 
     def _intake(self, msg: JointState, now: float) -> None:
         """Check one message, count and warn (throttled) about what is wrong with it,
@@ -690,14 +704,11 @@ class MuscleNode(Node):
         return result
 
     # -- output -------------------------------------------------------------
-    def _report(self, r):
-        return diag.muscle_report(r, *self._m.markers.ranges[r.name], self._volumes.get(r.name))
-
     def _publish_diagnostics(self, result, stamp) -> None:
-        m, name = self._m, self.get_name()
-        self._reports = [self._report(r) for r in result]
-        statuses = [diag.report_status(r, name, m.label) for r in self._reports]
-        self._diag_pub.publish(diag.diagnostic_array(statuses, *stamp, self.frame_id))
+        m = self._m
+        self._reports = m.reports(result, self._volumes)
+        self._diag_pub.publish(diag.encode_diagnostic_array(
+            self._reports, self.get_name(), m.label, *stamp, self.frame_id))
         self.stats.diagnostics += 1
 
     def _publish_markers(self, result, stamp) -> None:
@@ -749,7 +760,7 @@ class MuscleNode(Node):
                 if result is None:
                     return
                 if not self._reports:
-                    self._reports = [self._report(r) for r in result]
+                    self._reports = self._m.reports(result, self._volumes)
                 self._publish_markers(result, self._last_stamp)
             except Exception as exc:        # noqa: BLE001
                 self.stats.errors += 1
@@ -813,6 +824,15 @@ class MuscleNode(Node):
                                 f"{sc.muscle_names}")
             self.get_logger().info(response.message)
         return response
+
+
+def _waited(info) -> float:
+    """Seconds since the middleware received the message ``info`` describes (rclpy's
+    message info, ``received_timestamp`` in ns of the system clock); 0 when unknown."""
+    received = info.get("received_timestamp") if info else None
+    if not received:
+        return 0.0
+    return max(0.0, (time.time_ns() - received) * 1e-9)
 
 
 def _one_line(exc: BaseException) -> str:
