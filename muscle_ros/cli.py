@@ -77,7 +77,7 @@ def cmd_bench(args) -> int:
     try:
         run_bench(_resolve_scene(args.scene), postures=args.postures, quick=args.quick,
                   stages=stages, muscles=muscles, motion=args.motion, baseline=args.baseline,
-                  rounds=args.rounds)
+                  rounds=args.rounds, messages=args.messages)
     except SceneError as exc:
         print(exc, file=sys.stderr)
         return 1
@@ -169,8 +169,11 @@ def main(argv=None) -> int:
                                    "comparisons are ratios measured in the same run.")
     _scene_arg(p)
     p.add_argument("--stage", default="all",
-                   choices=("all", "lines", "mesh", "markers", "node", "two-process", "accuracy"),
-                   help="which measurements (default all)")
+                   choices=("all", "lines", "mesh", "markers", "node", "two-process", "accuracy",
+                            "soak"),
+                   help="which measurements (default all; soak only when named)")
+    p.add_argument("--messages", type=int, default=1_000_000,
+                   help="JointState messages of the soak stage (default 1000000)")
     p.add_argument("--postures", type=int, default=2000, help="postures to time (default 2000)")
     p.add_argument("--muscles", default=None,
                    help="comma-separated subset of the scene's muscles (lines, mesh stages)")

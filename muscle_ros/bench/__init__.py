@@ -19,6 +19,8 @@ import os
 import platform
 
 STAGES = ("lines", "mesh", "markers", "node", "two-process", "accuracy")
+#: stages only run when named (``soak``: the node's memory over a million messages)
+EXTRA_STAGES = ("soak",)
 #: the stages that ``--baseline`` times with both revisions
 BASELINE_STAGES = ("lines", "mesh")
 
@@ -46,7 +48,7 @@ def machine() -> str:
 
 def run_bench(scene_path: str, postures: int = 2000, quick: bool = False, out=print,
               stages=STAGES, muscles=None, motion: str = "smooth", baseline: str | None = None,
-              rounds: int = 5) -> dict:
+              rounds: int = 5, messages: int = 1_000_000) -> dict:
     """Run ``stages`` on ``scene_path``; print through ``out``; return the figures by stage.
 
     postures : postures per timing (``quick``: at most 60); muscles : a subset of the
@@ -54,7 +56,7 @@ def run_bench(scene_path: str, postures: int = 2000, quick: bool = False, out=pr
     baseline : a git revision or a checkout directory to time the lines and mesh
     stages against, ``rounds`` alternating rounds each.
     """
-    unknown = [s for s in stages if s not in STAGES]
+    unknown = [s for s in stages if s not in STAGES + EXTRA_STAGES]
     if unknown:
         raise ValueError(f"unknown stages {unknown} (expected some of: {', '.join(STAGES)})")
     if quick:
@@ -79,6 +81,9 @@ def run_bench(scene_path: str, postures: int = 2000, quick: bool = False, out=pr
     if "two-process" in stages:
         from . import two_process
         res["two-process"] = two_process.run(scene_path, quick, out)
+    if "soak" in stages:
+        from . import two_process
+        res["soak"] = two_process.soak(scene_path, messages=messages, out=out)
     if "accuracy" in stages:
         from . import accuracy
         res["accuracy"] = accuracy.run(quick, out)

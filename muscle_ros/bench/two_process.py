@@ -51,6 +51,23 @@ RVIZ_MARKER_DEPTH = 5
 MARKER_DEPTH = 100
 
 
+#: Rate of the node's /diagnostics aggregate during a run: its counters (received,
+#: skipped, updates) are read from it
+AGGREGATE_HZ = 2.0
+
+
+def _counter_deltas(c0: dict, c1: dict) -> dict:
+    """What the node counted between two aggregates: messages received, skipped
+    (latest wins) and updates run; None where an aggregate was missing."""
+    out = {}
+    for key in ("received", "skipped", "updates", "markers_unchanged"):
+        try:
+            out[f"node_{key}"] = int(c1[key]) - int(c0[key])
+        except (KeyError, ValueError):
+            out[f"node_{key}"] = None
+    return out
+
+
 def _stamp_of(data: bytes) -> tuple[int, int]:
     return struct.unpack_from("<iI", data, 4)
 
@@ -96,9 +113,49 @@ class _Outputs:
                                       reliability=ReliabilityPolicy.RELIABLE,
                                       durability=DurabilityPolicy.VOLATILE)
         self._markers = None
+        self._stream = None
+        self.counters, self.counters_seq = {}, 0     # the node's "model" status values
         node.create_subscription(DiagnosticArray, "muscle_diagnostics", self._on_diag,
                                  QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
                                  raw=True)
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_aggregate,
+                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+
+    def _on_aggregate(self, msg):
+        for st in msg.status:
+            if st.name.endswith(": model"):
+                with self.lock:
+                    self.counters = {kv.key: kv.value for kv in st.values}
+                    self.counters_seq += 1
+                    self.lock.notify_all()
+
+    def fresh_counters(self, timeout: float = 5.0) -> dict:
+        """The node's counters from an aggregate that arrives after this call ({} if none)."""
+        with self.lock:
+            seq = self.counters_seq
+            self.lock.wait_for(lambda: self.counters_seq > seq, timeout=timeout)
+            return dict(self.counters) if self.counters_seq > seq else {}
+
+    def subscribe_stream(self, on: bool) -> None:
+        """The MarkerArray stream (``marker_array`` on): one message per marker update."""
+        from visualization_msgs.msg import MarkerArray
+        if on and self._stream is None:
+            self._stream = self.node.create_subscription(MarkerArray, "muscle_markers_stream",
+                                                         self._on_stream, self._marker_qos,
+                                                         raw=True)
+        elif not on and self._stream is not None:
+            self.node.destroy_subscription(self._stream)
+            self._stream = None
+
+    def _on_stream(self, data):
+        t = time.perf_counter_ns()
+        from ..ros.marker_codec import decode_marker_array_stamps
+        stamps = decode_marker_array_stamps(data)
+        with self.lock:
+            self.marker_bytes += len(data)
+            for stamp in set(stamps):
+                self.complete.setdefault(stamp, t)
+            self.lock.notify_all()
 
     def subscribe_markers(self, on: bool) -> None:
         from visualization_msgs.msg import Marker
@@ -158,7 +215,7 @@ class Session:
         self.profile = profile
         scene_file = os.path.abspath(scene_file)
         cmd = [sys.executable, "-m", "muscle_ros.ros.node", "--ros-args",
-               "-p", f"scene_file:={scene_file}", "-p", "diagnostics_rate:=0.0"]
+               "-p", f"scene_file:={scene_file}", "-p", f"diagnostics_rate:={AGGREGATE_HZ}"]
         for p in params:
             cmd += ["-p", p]
         env = _node_env(profile)
@@ -206,17 +263,42 @@ class Session:
         self.pub.publish(msg)
         return stamp, t0
 
-    def markers(self, on: bool) -> None:
-        """Subscribe to the Markers (the node then builds them) or not; wait until
-        the node's marker publisher has matched, and a little more for the node to
-        see it."""
-        self.out.subscribe_markers(on)
+    def markers(self, on: bool, array: bool = False) -> None:
+        """Subscribe to the Markers (``array``: to the MarkerArray stream; the node then
+        builds them) or not; wait until the node's publisher has matched, and a little
+        more for the node to see it."""
+        self.out.subscribe_markers(on and not array)
+        self.out.subscribe_stream(on and array)
+        topic = "muscle_markers_stream" if array else "muscle_markers"
         deadline = time.monotonic() + 30.0
-        while on and self.probe.count_publishers("muscle_markers") == 0:
+        while on and self.probe.count_publishers(topic) == 0:
             if time.monotonic() > deadline:
-                raise RuntimeError("the node's marker publisher never matched")
+                raise RuntimeError(f"the node's {topic} publisher never matched")
             time.sleep(0.05)
         time.sleep(2.0)
+
+    def set_params(self, **values) -> None:
+        """Set the node's parameters (its ``set_parameters`` service)."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+        client = self.probe.create_client(SetParameters, "/muscle_node/set_parameters")
+        try:
+            if not client.wait_for_service(timeout_sec=30.0):
+                raise RuntimeError("the node's set_parameters service is not there")
+            req = SetParameters.Request()
+            req.parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+            future = client.call_async(req)
+            end = time.monotonic() + 30.0
+            while not future.done():
+                if time.monotonic() > end:
+                    raise RuntimeError("set_parameters did not answer")
+                time.sleep(0.01)
+            bad = [r.reason for r in future.result().results if not r.successful]
+            if bad:
+                raise RuntimeError(f"parameters {values} refused: {bad}")
+        finally:
+            self.probe.destroy_client(client)
+        self.params = {**getattr(self, "params", {}), **values}
 
     def settle(self, markers: bool, n: int = 10) -> None:
         """A few closed-loop updates (kernels warm, connections up)."""
@@ -229,6 +311,7 @@ class Session:
                   drain: float = 3.0) -> dict:
         dt = 1.0 / rate
         sent = []
+        c0 = self.out.fresh_counters()
         cpu0 = _cpu_seconds(self.child.pid)
         bytes0 = self.out.marker_bytes
         t_start = time.perf_counter()
@@ -251,6 +334,7 @@ class Session:
             time.sleep(0.05)
         cpu1 = _cpu_seconds(self.child.pid)
         elapsed = t_sent - t_start
+        c1 = self.out.fresh_counters()
         with self.out.lock:
             diag = {s for s, _ in sent if s in self.out.diag}
             done = [(t0, self.out.complete[s]) for s, t0 in sent
@@ -258,7 +342,8 @@ class Session:
             nbytes = self.out.marker_bytes - bytes0
         r = {"mode": f"open {rate:g} Hz", "markers": markers, "profile": self.profile,
              "sent": n, "processed": len(diag) / n, "node_cpu": None,
-             "bytes_per_s": nbytes / elapsed}
+             "bytes_per_s": nbytes / elapsed, "params": dict(getattr(self, "params", {}))}
+        r.update(_counter_deltas(c0, c1))
         if cpu0 is not None and cpu1 is not None:
             r["node_cpu"] = (cpu1 - cpu0) / (time.perf_counter() - t_start)
         if markers:
@@ -320,7 +405,7 @@ class Session:
              "lost_no_diagnostics": no_diag,
              "bytes_per_s": (self.out.marker_bytes - bytes0) / (t_end - t_begin),
              "node_cpu": None if cpu0 is None or cpu1 is None else
-             (cpu1 - cpu0) / (t_end - t_begin)}
+             (cpu1 - cpu0) / (t_end - t_begin), "params": dict(getattr(self, "params", {}))}
         return r
 
     def close(self) -> None:
@@ -354,21 +439,47 @@ def measure(scene_file: str, markers: bool, updates: int = 300, warmup: int = 30
 def run_profile(scene_path: str, profile: str, quick: bool = False,
                 rates=(10.0, 100.0, 1000.0), closed_sec: float | None = None,
                 marker_depth: int = MARKER_DEPTH) -> list[dict]:
-    """Every measurement of the stage with one node process on ``profile``."""
+    """Every measurement of the stage with one node process on ``profile``:
+
+    * the shipped defaults (``max_marker_rate`` 30): open loop at ``rates``, with a
+      marker subscriber, and at the fastest rate without one (diagnostics only);
+    * markers on every update (``max_marker_rate`` 0): open loop at 100 Hz and the
+      closed loop, as a Marker per muscle and as one MarkerArray per update
+      (``marker_array``), the latter also with ``resend_tolerance`` 1 mm;
+    * the closed loop without markers.
+    """
     open_sec = 3.0 if quick else 10.0
     closed_sec = closed_sec or (10.0 if quick else 60.0)
+    fast = max(rates)
     res = []
+
+    def keep(r, config):
+        r["config"] = config
+        res.append(r)
+
     s = Session(scene_path, profile, marker_depth=marker_depth)
     try:
         s.markers(True)
         s.settle(True)
         for rate in rates:
             dur = min(open_sec, 5.0) if rate >= 1000 else open_sec
-            res.append(s.open_loop(rate, dur, markers=True))
-        res.append(s.closed_loop(True, duration=closed_sec))
+            keep(s.open_loop(rate, dur, markers=True), "defaults")
+        s.set_params(max_marker_rate=0.0)
+        keep(s.open_loop(100.0, open_sec, markers=True), "max_marker_rate 0")
+        keep(s.closed_loop(True, duration=closed_sec), "max_marker_rate 0")
+        s.set_params(marker_array=True)
+        s.markers(True, array=True)
+        s.settle(True)
+        keep(s.open_loop(100.0, open_sec, markers=True), "max_marker_rate 0, marker_array")
+        keep(s.closed_loop(True, duration=closed_sec), "max_marker_rate 0, marker_array")
+        s.set_params(resend_tolerance=0.001)
+        keep(s.open_loop(100.0, open_sec, markers=True),
+             "max_marker_rate 0, marker_array, resend_tolerance 1 mm")
+        s.set_params(marker_array=False, resend_tolerance=0.0, max_marker_rate=30.0)
         s.markers(False)
         s.settle(False)
-        res.append(s.closed_loop(False, updates=100 if quick else 1000))
+        keep(s.open_loop(fast, min(open_sec, 5.0), markers=False), "defaults")
+        keep(s.closed_loop(False, updates=100 if quick else 1000), "defaults")
         for r in res:
             r["muscles"] = s.n_muscles
     finally:
@@ -376,8 +487,87 @@ def run_profile(scene_path: str, profile: str, quick: bool = False,
     return res
 
 
+def _rss_kb(pid: int) -> int | None:
+    """Resident set size of process ``pid`` (kB), from /proc; None where unreadable."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1])
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def soak(scene_path: str, messages: int = 1_000_000, rate: float = 5000.0,
+         profile: str = "on", out=print, samples: int = 20) -> dict:
+    """The node's memory over ``messages`` JointState messages sent at ``rate`` (Hz of
+    wall time, as fast as the machine allows when it cannot), with a marker subscriber
+    (shipped defaults: markers at most 30 a second of message time; the messages are
+    stamped 0.1 ms apart, so about one marker set per 333 messages) and diagnostics on
+    every update. RSS is read from /proc ``samples`` times; the growth is the last
+    reading minus the one after the first tenth of the messages (allocators and
+    middleware buffers warm up there)."""
+    s = Session(scene_path, profile)
+    try:
+        s.markers(True)
+        s.settle(True)
+        pid = s.child.pid
+        c0 = s.out.fresh_counters()
+        step = max(1, messages // samples)
+        readings = [(0, _rss_kb(pid))]
+        t0 = time.perf_counter()
+        for i in range(messages):
+            if i % 500 == 0:
+                wait = t0 + i / rate - time.perf_counter()
+                if wait > 0:
+                    time.sleep(wait)
+                with s.out.lock:                 # this process keeps no record of them
+                    s.out.diag.clear()
+                    s.out.count.clear()
+                    s.out.complete.clear()
+            if i and i % step == 0:
+                readings.append((i, _rss_kb(pid)))
+            s._send(1e-4)
+        elapsed = time.perf_counter() - t0
+        time.sleep(2.0)
+        readings.append((messages, _rss_kb(pid)))
+        c1 = s.out.fresh_counters()
+        alive = s.child.poll() is None
+    finally:
+        s.close()
+    base = next((kb for i, kb in readings if i >= messages // 10 and kb is not None), None)
+    end = readings[-1][1]
+    r = {"messages": messages, "seconds": elapsed, "rate": messages / elapsed,
+         "rss_kb": readings, "rss_start_kb": readings[0][1], "rss_base_kb": base,
+         "rss_end_kb": end, "growth_kb": None if base is None or end is None else end - base,
+         "max_kb": max((kb for _, kb in readings if kb is not None), default=None),
+         "node_alive": alive, **_counter_deltas(c0, c1)}
+    out(f"\nmemory soak, node in its own process (profile {profile}): {messages} JointState "
+        f"in {elapsed:.0f} s ({r['rate']:.0f}/s), marker subscriber, defaults")
+    out(f"  node received {r['node_received']}, ran {r['node_updates']} updates, skipped "
+        f"{r['node_skipped']}; still running: {alive}")
+    out("  RSS (MB) after " + ", ".join(f"{i // 1000}k: {kb / 1024:.1f}" for i, kb in readings
+                                        if kb is not None))
+    if r["growth_kb"] is not None:
+        out(f"  growth from {base / 1024:.1f} MB (after {messages // 10} messages) to the end: "
+            f"{r['growth_kb'] / 1024:+.2f} MB (start {readings[0][1] / 1024:.1f} MB, max "
+            f"{r['max_kb'] / 1024:.1f} MB)")
+    return r
+
+
+def _skips(r: dict) -> str:
+    rec, skipped = r.get("node_received"), r.get("node_skipped")
+    if rec is None or skipped is None:
+        return ""
+    share = f" ({100 * skipped / rec:.1f} %)" if rec else ""
+    return f"; node received {rec}, skipped {skipped}{share}"
+
+
 def _line(r: dict) -> str:
     what = "markers + diagnostics" if r["markers"] else "diagnostics only"
+    if r.get("config"):
+        what += f" [{r['config']}]"
     cpu = "" if r.get("node_cpu") is None else f", node CPU {100 * r['node_cpu']:.0f} %"
     mb = f", {r['bytes_per_s'] / 1e6:.1f} MB/s" if r["markers"] else ""
     if r["mode"] == "closed loop":
@@ -388,11 +578,14 @@ def _line(r: dict) -> str:
     head = (f"  profile {r['profile']:3} {r['mode']:12} {what}: processed "
             f"{100 * r['processed']:.1f} % of {r['sent']}")
     if not r["markers"]:
-        return head + cpu
+        lat = (f", latency median {r['median_ms']:.1f} ms, p99 {r['p99_ms']:.1f} ms "
+               f"(max {r['max_ms']:.0f})") if "median_ms" in r else ""
+        return head + lat + _skips(r) + cpu
     return (head + f", complete marker sets {100 * r['complete']:.1f} % "
             f"({r['sets_per_s']:.0f}/s), latency median {r['median_ms']:.1f} ms, "
             f"p99 {r['p99_ms']:.1f} ms (max {r['max_ms']:.0f}), longest gap "
-            f"{r['longest_gap_ms']:.0f} ms, {r['late_100ms']} later than 100 ms{mb}{cpu}")
+            f"{r['longest_gap_ms']:.0f} ms, {r['late_100ms']} later than 100 ms{mb}"
+            f"{_skips(r)}{cpu}")
 
 
 def run(scene_path: str, quick: bool = False, out=print, profiles=("on", "off"),

@@ -71,6 +71,7 @@ __all__ = [
     "encode_marker_array",
     "decode_triangle_list_points",
     "decode_marker_array_points",
+    "decode_marker_array_stamps",
 ]
 
 # visualization_msgs/Marker constants (same values as Marker.TRIANGLE_LIST etc.)
@@ -536,6 +537,22 @@ def decode_marker_array_points(data: bytes) -> list[tuple[np.ndarray, np.ndarray
         pos += (-(pos - 4)) % 4
         _, _, pts_at, n, col_at, m, pos = _walk_marker(mv, pos, 4, full=True)
         out.append(_arrays(data, pts_at, n, col_at, m))
+    return out
+
+
+def decode_marker_array_stamps(data: bytes) -> list[tuple[int, int]]:
+    """``header.stamp`` (sec, nanosec) of every marker of a serialized
+    ``visualization_msgs/MarkerArray``, without reading the vertex data."""
+    mv = _check_encapsulation(data)
+    count = _u32(mv, 4)
+    pos = 8
+    out = []
+    for _ in range(count):
+        pos += (-(pos - 4)) % 4
+        if pos + 8 > len(mv):
+            raise ValueError(f"truncated message: need {pos + 8} bytes, have {len(mv)}")
+        out.append(_STAMP.unpack_from(mv, pos))
+        pos = _walk_marker(mv, pos, 4, full=True)[-1]
     return out
 
 
