@@ -23,16 +23,20 @@ muscle_node:
     max_gap: 0.0                # s, longest gap integrated in dynamic mode, 0 .. 60
     joint_limits: clamp         # clamp (to the joint's limits, warned) | free (used as given)
 
-    max_marker_rate: 0.0        # Hz of message time, 0 = every update (e.g. 30.0 for a 1 kHz stream)
+    max_lag: 0.005              # s: a JointState that waited longer while a newer one waits is skipped (latest wins)
+    max_marker_rate: 30.0       # Hz of message time, 0 = every update; 30 = RViz's default frame rate
+    marker_array: false         # true: one MarkerArray per update on muscle_markers_stream, no Markers
+    resend_tolerance: 0.0       # m: muscles that moved less since last sent are not re-sent; 0 = off
     strain_colors: false        # per-vertex strain colours (blue shortened, red lengthened)
     color: [0.8, 0.25, 0.25, 1.0]   # RGBA in [0, 1]
     volume_rule: volume         # volume (1/sqrt(e)) | paper (sqrt(e)) | exact
     diagnostics_rate: 1.0       # Hz of the /diagnostics aggregate, 0 = off
 
     # QoS of the input, overridable because the subscription is created with
-    # QoSOverridingOptions.with_default_policies() (defaults: sensor data).
+    # QoSOverridingOptions.with_default_policies() (defaults: best effort, keep last
+    # 100; the node takes whatever waits on every callback, latest wins).
     qos_overrides:
       /joint_states:
         subscription:
           reliability: best_effort
-          depth: 5
+          depth: 100

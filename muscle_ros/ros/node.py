@@ -668,15 +668,16 @@ class MuscleNode(Node):
                             throttle_duration_sec=THROTTLE_SEC)
 
     def _marker_subscribers(self) -> int:
-        """Subscribers of the marker topics. One more than last time: the next markers
-        send every muscle (a new subscriber has seen none of them)."""
-        n = (self._marker_pub.get_subscription_count() + self._stream_pub.get_subscription_count()
-             + self._array_pub.get_subscription_count())
-        if n > self._subscribers_seen:
+        """Subscribers of the marker topics. One more on the live ones than last time:
+        the next markers send every muscle (a new subscriber has seen none of them;
+        the latched array always holds every muscle)."""
+        live = self._marker_pub.get_subscription_count() + \
+            self._stream_pub.get_subscription_count()
+        if live > self._subscribers_seen:
             self._m.markers.forget()
             self._markers_current = False
-        self._subscribers_seen = n
-        return n
+        self._subscribers_seen = live
+        return live + self._array_pub.get_subscription_count()
 
     def _update(self, positions: dict, t, meshes: bool, stamp):
         """One core update; the result, or None when it must not be published.
