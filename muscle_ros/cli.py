@@ -170,8 +170,8 @@ def main(argv=None) -> int:
     _scene_arg(p)
     p.add_argument("--stage", default="all",
                    choices=("all", "lines", "mesh", "markers", "node", "two-process", "accuracy",
-                            "soak"),
-                   help="which measurements (default all; soak only when named)")
+                            "soak", "lod"),
+                   help="which measurements (default all; soak and lod only when named)")
     p.add_argument("--messages", type=int, default=1_000_000,
                    help="JointState messages of the soak stage (default 1000000)")
     p.add_argument("--postures", type=int, default=2000, help="postures to time (default 2000)")

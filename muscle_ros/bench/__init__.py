@@ -19,8 +19,9 @@ import os
 import platform
 
 STAGES = ("lines", "mesh", "markers", "node", "two-process", "accuracy")
-#: stages only run when named (``soak``: the node's memory over a million messages)
-EXTRA_STAGES = ("soak",)
+#: stages only run when named (``soak``: the node's memory over a million messages;
+#: ``lod``: what the level of detail costs in accuracy, bytes and time)
+EXTRA_STAGES = ("soak", "lod")
 #: the stages that ``--baseline`` times with both revisions
 BASELINE_STAGES = ("lines", "mesh")
 
@@ -84,6 +85,9 @@ def run_bench(scene_path: str, postures: int = 2000, quick: bool = False, out=pr
     if "soak" in stages:
         from . import two_process
         res["soak"] = two_process.soak(scene_path, messages=messages, out=out)
+    if "lod" in stages:
+        from . import lod
+        res["lod"] = lod.run(scene_path, out=out)
     if "accuracy" in stages:
         from . import accuracy
         res["accuracy"] = accuracy.run(quick, out)

@@ -499,7 +499,12 @@ def _rss_kb(pid: int) -> int | None:
     return None
 
 
-def soak(scene_path: str, messages: int = 1_000_000, rate: float = 5000.0,
+#: Input rate of the soak (Hz): as fast as the node can take every message on this
+#: 2-core machine (at 5 kHz its keep-last queue overflowed: 39 % of the messages taken)
+SOAK_RATE = 2000.0
+
+
+def soak(scene_path: str, messages: int = 1_000_000, rate: float = SOAK_RATE,
          profile: str = "on", out=print, samples: int = 20) -> dict:
     """The node's memory over ``messages`` JointState messages sent at ``rate`` (Hz of
     wall time, as fast as the machine allows when it cannot), with a marker subscriber
@@ -613,7 +618,14 @@ def main(argv=None) -> int:
     p.add_argument("--marker-depth", type=int, default=MARKER_DEPTH,
                    help=f"keep-last depth of the Marker subscriber (RViz: {RVIZ_MARKER_DEPTH})")
     p.add_argument("--quick", action="store_true")
+    p.add_argument("--soak", type=int, default=0, metavar="N",
+                   help="instead: the memory soak over N messages")
+    p.add_argument("--rate", type=float, default=SOAK_RATE,
+                   help=f"input rate of the soak (Hz, default {SOAK_RATE:g})")
     args = p.parse_args(argv)
+    if args.soak:
+        soak(args.scene or bundled_scene_path(), args.soak, args.rate)
+        return 0
     profiles = ("on", "off") if args.profile == "both" else (args.profile,)
     run(args.scene or bundled_scene_path(), args.quick, profiles=profiles,
         marker_depth=args.marker_depth)
