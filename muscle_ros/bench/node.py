@@ -187,7 +187,7 @@ def _measure(scene_file, scene_yaml, markers: bool, updates: int, warmup: int,
         # flood: twice the closed-loop rate for flood_sec, paced (an unpaced loop in
         # this process would take the GIL from the node it measures)
         rate = 2.0 * out["closed_loop_rate"]
-        u0 = node.stats.updates
+        u0, s0 = node.stats.updates, node.stats.skipped
         sent = 0
         t0 = time.monotonic()
         base = total + 10
@@ -200,7 +200,8 @@ def _measure(scene_file, scene_yaml, markers: bool, updates: int, warmup: int,
         elapsed = time.monotonic() - t0
         time.sleep(0.5)
         out.update(flood_sent=sent, flood_sent_rate=sent / elapsed,
-                   flood_update_rate=(node.stats.updates - u0) / elapsed)
+                   flood_update_rate=(node.stats.updates - u0) / elapsed,
+                   flood_skipped=node.stats.skipped - s0)
     finally:
         for e in (ex_node, ex_probe):
             e.shutdown(timeout_sec=5.0)
@@ -237,7 +238,7 @@ def run_node_bench(scene_file: str | None = None, scene_yaml: str | None = None,
             f"updates/s, latency median {r['latency_median_ms']:.2f} ms, "
             f"p99 {r['latency_p99_ms']:.2f} ms (max {r['latency_max_ms']:.1f}); "
             f"flood: {r['flood_update_rate']:.0f} updates/s processed of "
-            f"{r['flood_sent_rate']:.0f}/s sent\n")
+            f"{r['flood_sent_rate']:.0f}/s sent, {r['flood_skipped']} skipped (latest wins)\n")
     stream.flush()
     return results
 
