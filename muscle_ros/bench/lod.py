@@ -12,7 +12,8 @@ of a fine reference (``lod`` 4, 16 times the default vertices) at the same postu
   percentile over all muscles and postures, in mm;
 * **volume**: the mesh volume against the reference's (median and worst relative error);
 * **cost**: vertices, bytes of one marker set (a Marker per muscle, no colours), and the
-  time of one update with meshes plus the encoding of its markers (median).
+  time of one update with meshes plus the encoding of its markers (median, after one
+  warm-up update per scene).
 
 Only the public API: ``Scene`` and its results, :func:`apply_lod`, the marker encoder.
 Prints; asserts nothing.
@@ -67,6 +68,7 @@ def run(scene_path: str, postures: int = 12, out=print, lods=LODS) -> list[dict]
     for lod in lods:
         sc = _scene(scene_path, lod)
         mk = MuscleMarkers(sc.model.spec.muscles, sc.muscle_names, "world", [1, 1, 1, 1])
+        sc.update(dict(zip(names, motion(times[-1]).tolist())), -1.0, meshes=True)  # warm-up
         dev, vol_err, cost = [], [], []
         n_vertices = nbytes = 0
         for t, refs in zip(times, ref_results):
