@@ -12,8 +12,9 @@ of a fine reference (``lod`` 4, 16 times the default vertices) at the same postu
   percentile over all muscles and postures, in mm;
 * **volume**: the mesh volume against the reference's (median and worst relative error);
 * **cost**: vertices, bytes of one marker set (a Marker per muscle, no colours), and the
-  time of one update with meshes plus the encoding of its markers (median, after one
-  warm-up update per scene).
+  time of one update with meshes plus the encoding of its markers (median, the first
+  posture of each scene left out: it starts from rest). Both scenes see the same
+  postures in the same order (the model's state depends on the path it came by).
 
 Only the public API: ``Scene`` and its results, :func:`apply_lod`, the marker encoder.
 Prints; asserts nothing.
@@ -68,7 +69,6 @@ def run(scene_path: str, postures: int = 12, out=print, lods=LODS) -> list[dict]
     for lod in lods:
         sc = _scene(scene_path, lod)
         mk = MuscleMarkers(sc.model.spec.muscles, sc.muscle_names, "world", [1, 1, 1, 1])
-        sc.update(dict(zip(names, motion(times[-1]).tolist())), -1.0, meshes=True)  # warm-up
         dev, vol_err, cost = [], [], []
         n_vertices = nbytes = 0
         for t, refs in zip(times, ref_results):
@@ -94,7 +94,7 @@ def run(scene_path: str, postures: int = 12, out=print, lods=LODS) -> list[dict]
                "max_mm": float(d.max()), "p99_mm": float(np.percentile(d, 99)),
                "volume_median_pct": float(np.median(v)) if len(v) else float("nan"),
                "volume_max_pct": float(v.max()) if len(v) else float("nan"),
-               "update_encode_ms": float(np.median(cost)) * 1e3}
+               "update_encode_ms": float(np.median(cost[1:] or cost)) * 1e3}
         rows.append(row)
         out(f"  lod {lod:<4g}: {n_vertices:6d} vertices, {nbytes / 1e6:5.2f} MB a set, update + "
             f"encode {row['update_encode_ms']:5.2f} ms; surface deviation from the reference "

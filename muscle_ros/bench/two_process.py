@@ -505,18 +505,19 @@ SOAK_RATE = 2000.0
 
 
 def soak(scene_path: str, messages: int = 1_000_000, rate: float = SOAK_RATE,
-         profile: str = "on", out=print, samples: int = 20) -> dict:
+         profile: str = "on", out=print, samples: int = 20, markers: bool = True) -> dict:
     """The node's memory over ``messages`` JointState messages sent at ``rate`` (Hz of
     wall time, as fast as the machine allows when it cannot), with a marker subscriber
     (shipped defaults: markers at most 30 a second of message time; the messages are
     stamped 0.1 ms apart, so about one marker set per 333 messages) and diagnostics on
-    every update. RSS is read from /proc ``samples`` times; the growth is the last
+    every update (``markers`` False: no marker subscriber, diagnostics only). RSS is
+    read from /proc ``samples`` times; the growth is the last
     reading minus the one after the first tenth of the messages (allocators and
     middleware buffers warm up there)."""
     s = Session(scene_path, profile)
     try:
-        s.markers(True)
-        s.settle(True)
+        s.markers(markers)
+        s.settle(markers)
         pid = s.child.pid
         c0 = s.out.fresh_counters()
         step = max(1, messages // samples)
@@ -549,7 +550,8 @@ def soak(scene_path: str, messages: int = 1_000_000, rate: float = SOAK_RATE,
          "max_kb": max((kb for _, kb in readings if kb is not None), default=None),
          "node_alive": alive, **_counter_deltas(c0, c1)}
     out(f"\nmemory soak, node in its own process (profile {profile}): {messages} JointState "
-        f"in {elapsed:.0f} s ({r['rate']:.0f}/s), marker subscriber, defaults")
+        f"in {elapsed:.0f} s ({r['rate']:.0f}/s), "
+        f"{'marker subscriber' if markers else 'no marker subscriber'}, defaults")
     out(f"  node received {r['node_received']}, ran {r['node_updates']} updates, skipped "
         f"{r['node_skipped']}; still running: {alive}")
     out("  RSS (MB) after " + ", ".join(f"{i // 1000}k: {kb / 1024:.1f}" for i, kb in readings
@@ -622,9 +624,12 @@ def main(argv=None) -> int:
                    help="instead: the memory soak over N messages")
     p.add_argument("--rate", type=float, default=SOAK_RATE,
                    help=f"input rate of the soak (Hz, default {SOAK_RATE:g})")
+    p.add_argument("--no-markers", action="store_true",
+                   help="the soak without a marker subscriber (diagnostics only)")
     args = p.parse_args(argv)
     if args.soak:
-        soak(args.scene or bundled_scene_path(), args.soak, args.rate)
+        soak(args.scene or bundled_scene_path(), args.soak, args.rate,
+             markers=not args.no_markers)
         return 0
     profiles = ("on", "off") if args.profile == "both" else (args.profile,)
     run(args.scene or bundled_scene_path(), args.quick, profiles=profiles,
