@@ -519,10 +519,11 @@ class MuscleNode(Node):
         return SetParametersResult(successful=True)
 
     # -- input --------------------------------------------------------------
-    def _on_joint_state(self, msg: JointState, info=None) -> None:
+    def _on_joint_state(self, msg: JointState, info: dict) -> None:
         """Take this message and every one already waiting behind it, and run them in
         order; one that waited longer than ``max_lag`` while a newer one waits is only
         checked and merged into the next update (latest wins, counted as skipped).
+        ``info`` is rclpy's message info (two parameters: rclpy passes it).
         """
         with self._lock:
             try:
