@@ -23,11 +23,13 @@ Topics (relative names, so a namespace or remapping moves them):
 
 Parameters are documented in ``doc/node.md`` and ``config/muscle_node.yaml``.
 
-Latest wins: when JointState comes faster than the model runs, the callback
-takes every message waiting in the subscription's queue, checks each (cheap) and
-runs one update for the newest posture; the others are counted as ``skipped``
-(``NodeStats``, ``/diagnostics``). Nothing queues beyond the subscription's
-keep-last depth, and an input waits at most one update.
+Latest wins: the JointState callback takes every message waiting in the
+subscription's queue, checks each (cheap) and runs them in order; one that has
+waited longer than ``max_lag`` while a newer one waits gets no update of its own
+(its joints are merged into the next) and is counted as ``skipped`` (``NodeStats``,
+``/diagnostics``). Nothing queues beyond the subscription's keep-last depth, an
+input waits about ``max_lag`` plus one update at most, and the newest message of a
+burst is always run.
 
 Work per update is only what is needed: a subset of muscles (``muscles``),
 no recomputation of an identical posture (the core's ``recomputed`` flag) and
