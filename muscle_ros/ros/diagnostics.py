@@ -90,8 +90,10 @@ def result_is_finite(result) -> bool:
             v = getattr(arrays, name, None)
             if v is not None and not _finite(v):
                 return False
+        # the whole elongation array finite: so is every muscle's slice of it
+        whole = _finite(arrays.elongation)
         for m in result:
-            if not (math.isfinite(m.rest_length) and _finite(m.elongation)):
+            if not (math.isfinite(m.rest_length) and (whole or _finite(m.elongation))):
                 return False
             for name in ("volume", "rest_volume"):
                 v = getattr(m, name, None)
@@ -192,9 +194,12 @@ def _report(name, length, rest, ratio, e_min, e_max, e_mean, volume, iterations,
         stamp = stamp_text(*volume[1])
     raw += [("iterations", iterations), ("residual", residual), ("converged", int(converged))]
     values, bad = [], []
+    isfinite = math.isfinite
     for key, val in raw:
-        if isinstance(val, int) or math.isfinite(val):
-            values.append((key, fmt(val)))
+        if type(val) is int:
+            values.append((key, str(val)))
+        elif isfinite(val):
+            values.append((key, "%.9g" % val))        # fmt() of a float
             if key == "volume_ratio":
                 values.append(("volume_ratio_stamp", stamp))
         else:
@@ -280,7 +285,11 @@ def _cdr_string(text: str) -> bytes:
     if b"\x00" in raw:
         raise ValueError(f"string {text!r} contains a NUL character")
     n = len(raw) + 1
-    return _U32.pack(n) + raw + b"\x00" * (1 + (-(4 + n)) % 4)
+    return _U32.pack(n) + raw + _NUL_PAD[n & 3]
+
+
+#: the NUL ending a string of n bytes (NUL included) and the padding to 4: by n % 4
+_NUL_PAD = tuple(b"\x00" * (1 + (-k) % 4) for k in range(4))
 
 
 #: the padded CDR of names, keys and hardware ids (the same on every update)
