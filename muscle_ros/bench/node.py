@@ -151,12 +151,14 @@ def _measure(scene_file, scene_yaml, markers: bool, updates: int, warmup: int,
                 raise RuntimeError("the node and the probe never matched")
             time.sleep(0.01)
 
-        def msg_at(i):
+        def msg_at(i, retry=0):
             m = JointState()
             m.header.stamp.sec, m.header.stamp.nanosec = 1000 + i, 0
             m.name = names
             q = motion(0.01 * i)
-            q[0] += 1e-9 * i              # never an identical posture (no republication)
+            # never an identical posture (the node does not recompute one), a resend
+            # included: its posture moves by another 1e-12 rad
+            q[0] += 1e-9 * i + 1e-12 * retry
             m.position = q.tolist()
             return m
 
@@ -172,8 +174,13 @@ def _measure(scene_file, scene_yaml, markers: bool, updates: int, warmup: int,
             t0 = time.perf_counter_ns()
             pub.publish(msg)
             ok = watch.wait(stamp, 2.0)
+            retry, give_up = 0, time.monotonic() + 60.0
             while not ok:                 # best effort: a message lost in discovery
-                pub.publish(msg)
+                if time.monotonic() > give_up:
+                    raise RuntimeError(f"update {i}: no complete answer within 60 s of "
+                                       f"resending")
+                retry += 1
+                pub.publish(msg_at(i, retry))
                 ok = watch.wait(stamp, 2.0)
             if i >= warmup:
                 lat.append((watch.done[stamp] - t0) * 1e-6)
