@@ -124,6 +124,16 @@ def cmd_demo(args) -> int:
     return demo_main(args)
 
 
+def cmd_replay(args) -> int:
+    from .ros.replay import replay_main
+    return replay_main(args)
+
+
+def cmd_process(args) -> int:
+    from .process import process_main
+    return process_main(args)
+
+
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = []
@@ -199,6 +209,22 @@ def main(argv=None) -> int:
     from .ros.demo import add_arguments as add_demo_arguments
     add_demo_arguments(p)
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("replay", help="publish a bag's JointState messages as ros2 bag play",
+                       description="Publish the JointState messages of a rosbag2 bag (sqlite3 "
+                                   "or MCAP) with their recorded timing; --clock publishes "
+                                   "/clock for use_sim_time.")
+    from .ros.replay import add_arguments as add_replay_arguments
+    add_replay_arguments(p)
+    p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser("process", help="run the model over every JointState of a bag, offline",
+                       description="No ROS graph: every JointState of BAG through the model; "
+                                   "OUT.mcap (rosbag2 MCAP) gets the input, the diagnostics "
+                                   "and the markers; --export-meshes writes PLY per frame.")
+    from .process import add_arguments as add_process_arguments
+    add_process_arguments(p)
+    p.set_defaults(func=cmd_process)
 
     p = sub.add_parser("node", help="run the ROS 2 node (muscle_node)")
     _scene_arg(p)
