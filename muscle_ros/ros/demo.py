@@ -9,9 +9,11 @@ nodes in one context:
   twists, ``shoulder*abduction*`` raises the arm sideways, any other joint a
   gentle sine);
 * the **muscle node** (:class:`~muscle_ros.ros.node.MuscleNode`);
-* a **recorder**: every topic the node publishes (and the input) goes to an
-  MCAP file, profile ``ros2``, schemas ``ros2msg``, messages the CDR bytes as
-  received (raw subscriptions, no re-encoding), which Foxglove opens.
+* a **recorder**: every topic the node publishes (and the input) goes to a
+  rosbag2 MCAP file (:mod:`muscle_ros.io.mcap_bag`: profile ``ros2``, schemas
+  ``ros2msg``, each channel's ``offered_qos_profiles``, the ``rosbag2``
+  metadata record), messages the CDR bytes as received (raw subscriptions, no
+  re-encoding); Foxglove opens it and ``ros2 bag play`` restores its QoS.
 
 While it runs, a per-muscle elongation table is redrawn about twice a second;
 at the end it writes ``demo.mcap`` and ``muscle_lengths.png`` (length of each
@@ -181,43 +183,36 @@ def ros2_msgdef(type_name: str, introspection: bool = False) -> str:
 
 
 class McapRecorder:
-    """Raw CDR messages -> an MCAP file (profile ros2, schema encoding ros2msg)."""
+    """Raw CDR messages from subscriptions -> a rosbag2 MCAP file, through the
+    package's one bag writer (:class:`muscle_ros.io.mcap_bag.BagWriter`: channel
+    metadata with ``offered_qos_profiles``, the ``rosbag2`` metadata record, so
+    ``ros2 bag play`` restores the QoS; written under a temporary name and moved
+    in place by :meth:`close`). Schemas are the installed ``.msg`` texts
+    (:func:`ros2_msgdef`). ``count``: topic -> messages written."""
 
     def __init__(self, path: str):
-        from mcap.writer import Writer
-        self._fh = open(path, "wb")
-        self._w = Writer(self._fh)
-        self._w.start(profile="ros2", library="muscle_ros demo")
-        self._channels = {}
-        self._schemas = {}
-        self._seq = 0
-        self.count = {}
-        self._lock = threading.Lock()
+        from ..io.mcap_bag import BagWriter
+        self._bag = BagWriter(path, overwrite=True)
 
-    def channel(self, topic: str, type_name: str) -> int:
-        if type_name not in self._schemas:
-            self._schemas[type_name] = self._w.register_schema(
-                name=type_name, encoding="ros2msg", data=ros2_msgdef(type_name).encode())
-        cid = self._w.register_channel(topic=topic, message_encoding="cdr",
-                                       schema_id=self._schemas[type_name])
-        self._channels[topic] = cid
-        return cid
+    @property
+    def count(self) -> dict:
+        return {t: n for t, n in self._bag.count.items() if n}
+
+    def channel(self, topic: str, type_name: str, offered_qos=None) -> None:
+        """Declare ``topic``; ``offered_qos``: the QoS its publisher offers (a
+        ``rosbags.interfaces.Qos``; default reliable, volatile, depth 10)."""
+        from ..io.mcap_bag import QOS_RELIABLE
+        self._bag.add_topic(topic, type_name, offered_qos or QOS_RELIABLE,
+                            msgdef=ros2_msgdef(type_name))
 
     def write(self, topic: str, data: bytes, t_ns: int) -> None:
-        with self._lock:
-            if self._w is None:
-                return
-            self._seq += 1
-            self._w.add_message(channel_id=self._channels[topic], log_time=t_ns, data=data,
-                                publish_time=t_ns, sequence=self._seq)
-            self.count[topic] = self.count.get(topic, 0) + 1
+        self._bag.write(topic, t_ns, data)
 
     def close(self) -> None:
-        with self._lock:
-            if self._w is not None:
-                self._w.finish()
-                self._fh.close()
-                self._w = None
+        self._bag.close()
+
+    def abort(self) -> None:
+        self._bag.abort()
 
 
 # ----------------------------------------------------------------------------
@@ -285,7 +280,7 @@ def run_demo(duration: float = 10.0, out_dir: str = "out", scene_path: str | Non
     from visualization_msgs.msg import Marker, MarkerArray
 
     from ..io.bundled import bundled_scene_path
-    from .node import MuscleNode
+    from .node import ARRAY_DEPTH, DIAGNOSTICS_DEPTH, MARKER_DEPTH, MuscleNode
 
     stream = stream or sys.stdout
     live = stream.isatty() if live is None else live
@@ -359,8 +354,14 @@ def run_demo(duration: float = 10.0, out_dir: str = "out", scene_path: str | Non
                    reliable),
                   ("/diagnostics", DiagnosticArray, "diagnostic_msgs/msg/DiagnosticArray",
                    reliable)]
+        from ..io.mcap_bag import qos as bag_qos
+        offered = {"/joint_states": bag_qos(reliable=False, depth=5),       # sensor data
+                   "/muscle_markers": bag_qos(depth=MARKER_DEPTH),
+                   "/muscle_markers_array": bag_qos(transient_local=True, depth=ARRAY_DEPTH),
+                   "/muscle_diagnostics": bag_qos(depth=DIAGNOSTICS_DEPTH),
+                   "/diagnostics": bag_qos(depth=DIAGNOSTICS_DEPTH)}
         for topic, _, type_name, _ in topics:
-            rec.channel(topic, type_name)
+            rec.channel(topic, type_name, offered[topic])
         marker_next = {}
         marker_period = 1.0 / record_marker_rate if record_marker_rate > 0 else 0.0
 
