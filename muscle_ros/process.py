@@ -48,8 +48,6 @@ __all__ = ["process_bag", "ProcessStats", "diagnostic_array_cdr", "add_arguments
 NODE_NAME = "muscle_node"
 #: The node's default marker colour (``color`` parameter).
 DEFAULT_COLOR = (0.80, 0.25, 0.25, 1.0)
-#: s of bag time: slack when comparing against the marker period (stamps are ns).
-_STAMP_SLACK = 1e-9
 
 
 @dataclass
@@ -181,7 +179,7 @@ def process_bag(bag_path, out_path, scene_path=None, topic: str = "joint_states"
                             strain_colors)
     joint_input = JointInput(scene.joint_names)
     volumes = VolumeRatios()
-    period = 1.0 / marker_rate if marker_rate > 0 else 0.0
+    period_ns = int(round(1e9 / marker_rate)) if marker_rate > 0 else 0
     st = ProcessStats()
 
     with JointStateBag(bag_path, topic) as bag:
@@ -208,12 +206,15 @@ def process_bag(bag_path, out_path, scene_path=None, topic: str = "joint_states"
                     if not sample.accepted:
                         st.dropped += 1
                         continue
-                    t = sample.t
+                    # the marker gate in integer ns: float seconds of an epoch stamp
+                    # resolve only ~0.2 us, enough to miss a period by a hair
+                    t_gate = sec * 1_000_000_000 + nsec if sample.stamped else t_ns
                     if sample.time_reset:
                         last_marker_t = None
-                    due = (period == 0.0 or last_marker_t is None
-                           or t - last_marker_t >= period - _STAMP_SLACK)
-                    result = scene.update(sample.positions, t, meshes=due or bool(meshes_out))
+                    due = (period_ns == 0 or last_marker_t is None or t_gate < last_marker_t
+                           or t_gate - last_marker_t >= period_ns)
+                    result = scene.update(sample.positions, sample.t,
+                                          meshes=due or bool(meshes_out))
                     if result.posture_rejected or not result_is_finite(result):
                         st.bad_results += 1
                         continue
@@ -229,7 +230,7 @@ def process_bag(bag_path, out_path, scene_path=None, topic: str = "joint_states"
                         # the first set clears what a previous run left in a viewer
                         for b in blobs if last_blobs is None else blobs[1:]:
                             out.write("/muscle_markers", t_ns, b)
-                        last_blobs, last_log, last_marker_t = blobs, t_ns, t
+                        last_blobs, last_log, last_marker_t = blobs, t_ns, t_gate
                         st.marker_sets += 1
                     if meshes_out:
                         for r in result:
