@@ -1,0 +1,210 @@
+"""``muscle-ros replay``: a bag's JointState messages published by a child process, as
+``ros2 bag play`` would, received by a subscriber in this process.
+
+No launch: the replay runs as its own process (``python -m muscle_ros.cli replay``)
+on an isolated domain (random id, discovery limited to this machine). The bags
+are written here with rosbags' Writer (sqlite3 and MCAP storage). The timing itself
+(--rate, --start, --duration, --loop, /clock values) is checked on a simulated
+clock in test_bags.py; here every wait polls a condition with a generous bound and
+no wall-clock figure is asserted.
+"""
+from __future__ import annotations
+
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+
+from conftest import Recorder, wait_for
+
+rclpy = pytest.importorskip("rclpy")
+pytest.importorskip("rosbags")
+
+from rosbags.rosbag2 import StoragePlugin, Writer  # noqa: E402
+
+from muscle_ros.io.mcap_bag import JOINT_STATE, joint_state_cdr, qos, typestore  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+T0 = 1_700_000_000_000_000_000
+PERIOD = 10_000_000                      # ns: 100 Hz
+NAMES = ["elbow_flexion", "shoulder_abduction"]
+RUN_TIMEOUT = 120.0                      # s: a loaded machine is slow to import rclpy
+
+
+def record(path, n=30, storage="mcap"):
+    """n JointStates at 100 Hz, offered reliable (depth 100): returns their CDR bytes."""
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    out = []
+    with Writer(path, version=9, storage_plugin=plugin) as w:
+        c = w.add_connection("/joint_states", JOINT_STATE, typestore=typestore(),
+                             offered_qos_profiles=[qos(reliable=True, depth=100)])
+        for i in range(n):
+            t = T0 + i * PERIOD
+            data = joint_state_cdr(t // 10**9, t % 10**9, NAMES, [0.01 * i, -0.02 * i])
+            w.write(c, t, data)
+            out.append(data)
+    return out
+
+
+class Probe:
+    """A subscriber node in this process, spinning in a thread."""
+
+    def __init__(self, domain_id):
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        self.ctx = Context()
+        rclpy.init(context=self.ctx, domain_id=domain_id)
+        self.node = rclpy.create_node("replay_probe", context=self.ctx)
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def listen(self, msg_type, topic, qos_profile, raw=False) -> Recorder:
+        rec = Recorder()
+        self.node.create_subscription(msg_type, topic, rec, qos_profile, raw=raw)
+        return rec
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=5.0)
+        self.thread.join(timeout=10.0)
+        self.node.destroy_node()
+        self.ctx.try_shutdown()
+
+
+@pytest.fixture
+def probe(monkeypatch):
+    domain_id = random.randint(1, 200)
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    for var in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE",
+                "MUSCLE_ROS_DDS_PROFILE"):
+        monkeypatch.delenv(var, raising=False)
+    p = Probe(domain_id)
+    p.env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED="1",
+                 PYTHONPATH=os.pathsep.join([ROOT] + [x for x in os.environ.get(
+                     "PYTHONPATH", "").split(os.pathsep) if x]))
+    try:
+        yield p
+    finally:
+        p.close()
+
+
+def reliable(depth=1000):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def replay(probe, *args):
+    return subprocess.Popen([sys.executable, "-m", "muscle_ros.cli", "replay", *map(str, args),
+                             "--wait-for-subscriber"], env=probe.env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def finish(proc, timeout=RUN_TIMEOUT):
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+        pytest.fail(f"replay did not end: {out} {err}")
+    return proc.returncode, out, err
+
+
+@pytest.mark.parametrize("layout", ["sqlite3", "mcap", "bare-mcap"])
+def test_replay_publishes_every_message_as_recorded(tmp_path, probe, layout):
+    from sensor_msgs.msg import JointState
+    sent = record(tmp_path / "bag", storage="sqlite3" if layout == "sqlite3" else "mcap")
+    bag = tmp_path / "bag"
+    if layout == "bare-mcap":
+        bag = tmp_path / "clip.mcap"
+        shutil.copy(tmp_path / "bag" / "bag.mcap", bag)
+    rec = probe.listen(JointState, "/joint_states", reliable(), raw=True)
+    code, out, err = finish(replay(probe, bag))
+    assert code == 0, err
+    assert wait_for(lambda: len(rec) >= len(sent), timeout=30), (len(rec), out, err)
+    assert rec.snapshot() == sent                  # the recorded bytes, in order, once each
+    assert f"replayed {len(sent)} messages" in out
+
+
+def test_replay_offers_the_recorded_qos(tmp_path, probe):
+    from sensor_msgs.msg import JointState
+    record(tmp_path / "bag", n=400)                # 4 s: time to look at the publisher
+    rec = probe.listen(JointState, "/joint_states", reliable(), raw=True)
+    proc = replay(probe, tmp_path / "bag")
+    try:
+        assert wait_for(lambda: len(rec) > 0, timeout=RUN_TIMEOUT)
+        (info,) = probe.node.get_publishers_info_by_topic("/joint_states")
+        assert info.node_name == "muscle_replay"
+        assert info.qos_profile.reliability.name == "RELIABLE"
+        assert info.qos_profile.durability.name == "VOLATILE"
+    finally:
+        proc.send_signal(signal.SIGINT)
+        code, _, err = finish(proc)
+    assert code == 0, err
+
+
+def test_replay_start_duration_and_clock(tmp_path, probe):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    sent = record(tmp_path / "bag", n=60)
+    rec = probe.listen(JointState, "/joint_states", reliable(), raw=True)
+    clocks = probe.listen(Clock, "/clock", QoSProfile(depth=1000,
+                                                      reliability=ReliabilityPolicy.BEST_EFFORT))
+    code, out, err = finish(replay(probe, tmp_path / "bag", "--start", "0.1", "--duration",
+                                   "0.2", "--clock", "--rate", "0.5"))
+    assert code == 0, err
+    assert wait_for(lambda: len(rec) >= 20, timeout=30), (len(rec), err)
+    assert rec.snapshot() == sent[10:30]          # bag time [0.1 s, 0.3 s)
+    assert wait_for(lambda: len(clocks) > 0, timeout=30)
+    ns = np.array([c.clock.sec * 10**9 + c.clock.nanosec for c in clocks.snapshot()])
+    assert np.all(np.diff(ns) >= 0)
+    assert ns.min() >= T0 + 10 * PERIOD and ns.max() <= T0 + 29 * PERIOD
+    assert "/clock" in out
+
+
+def test_replay_loops_until_interrupted(tmp_path, probe):
+    from sensor_msgs.msg import JointState
+    sent = record(tmp_path / "bag", n=10)
+    rec = probe.listen(JointState, "/joint_states", reliable(), raw=True)
+    proc = replay(probe, tmp_path / "bag", "--loop", "--rate", "4")
+    try:
+        assert wait_for(lambda: len(rec) >= 25, timeout=RUN_TIMEOUT), len(rec)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        code, out, err = finish(proc)
+    assert code == 0 and "Traceback" not in err, err
+    got = rec.snapshot()
+    assert got[:25] == (sent * 3)[:25]
+    assert "pass(es)" in out
+
+
+def test_replay_of_a_bad_bag_is_one_line_and_exit_1(tmp_path):
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    (tmp_path / "x.mcap").write_bytes(b"\x89MCAP0\r\n" + b"\0" * 40)
+    for args, words in ((["x.mcap"], "x.mcap: cannot be read"),
+                        (["none.db3"], "none.db3: no such file")):
+        res = subprocess.run([sys.executable, "-m", "muscle_ros.cli", "replay",
+                              str(tmp_path / args[0]), *args[1:]], env=env,
+                             capture_output=True, text=True, timeout=RUN_TIMEOUT)
+        assert res.returncode == 1 and words in res.stderr, res.stderr
+        assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_replay_rejects_bad_options(tmp_path):
+    record(tmp_path / "bag", n=10)
+    for args, words in ((["--start", "5"], "past the end of the bag"),
+                        (["--rate", "0"], "--rate must be > 0"),
+                        (["--duration", "-1"], "--duration must be > 0")):
+        res = subprocess.run([sys.executable, "-m", "muscle_ros.cli", "replay",
+                              str(tmp_path / "bag"), *args],
+                             env=dict(os.environ, PYTHONPATH=ROOT), capture_output=True,
+                             text=True, timeout=RUN_TIMEOUT)
+        assert res.returncode == 1 and words in res.stderr, res.stderr
+        assert str(tmp_path / "bag") in res.stderr and "Traceback" not in res.stderr
