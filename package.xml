@@ -31,6 +31,10 @@
   <!-- pip's mcap-ros2-support, which brings the mcap writer (mcap) with it;
        rosdep has no key for mcap alone -->
   <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- pip's rosbags: reading and writing rosbag2 bags (replay, process) -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- rosgraph_msgs/Clock: the /clock that muscle-ros replay publishes -->
+  <exec_depend>rosgraph_msgs</exec_depend>
   <!-- launch/muscle_node.launch.py -->
   <exec_depend>ros2launch</exec_depend>
   <exec_depend>launch</exec_depend>

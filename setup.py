@@ -21,7 +21,7 @@ setup(
         ("share/" + package_name + "/launch", sorted(glob("launch/*.py"))),
         ("share/" + package_name + "/rviz", sorted(glob("rviz/*.rviz"))),
     ],
-    install_requires=["setuptools"],
+    install_requires=["setuptools", "rosbags"],
     # What colcon's Python test step looks for: with pytest among the test
     # dependencies `colcon test` runs `python -m pytest` (test/ from setup.cfg);
     # without it, unittest, which finds no test here. Both spellings, as Jazzy's

@@ -41,11 +41,11 @@ FOXGLOVE = REPO / "config" / "foxglove_layout.json"
 # ROS packages: released in ROS 2 Jazzy (rosdistro, jazzy/distribution.yaml:
 # rclpy and builtin_interfaces/rcl_interfaces from the rclpy and rcl_interfaces
 # repositories, the message packages from common_interfaces, launch, launch_ros
-# (ros2launch), robot_state_publisher, rviz (rviz2)).
+# (ros2launch), robot_state_publisher, rviz (rviz2); rosgraph_msgs from rcl_interfaces).
 ROS_PACKAGES = frozenset({
     "rclpy", "rcl_interfaces", "builtin_interfaces",
     "sensor_msgs", "visualization_msgs", "diagnostic_msgs", "std_msgs", "std_srvs",
-    "geometry_msgs",
+    "geometry_msgs", "rosgraph_msgs",
     "launch", "launch_ros", "ros2launch", "robot_state_publisher", "rviz2",
 })
 # rosdep rules: keys of rosdistro's rosdep/python.yaml (ros/rosdistro, as of
