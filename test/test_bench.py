@@ -76,8 +76,8 @@ def test_machine_label_names_cpu_cores_and_versions():
 # ----------------------------------------------------------------------------
 # one smoke run per stage
 # ----------------------------------------------------------------------------
-def test_stages_are_the_six_of_the_cli():
-    assert STAGES == ("lines", "mesh", "markers", "node", "two-process", "accuracy")
+def test_stages_are_the_seven_of_the_cli():
+    assert STAGES == ("lines", "mesh", "markers", "node", "two-process", "accuracy", "process")
     with pytest.raises(ValueError, match="unknown stages"):
         run_bench("x.yaml", stages=("line",), out=lambda s: None)
 
@@ -213,3 +213,22 @@ def test_baseline_refuses_a_directory_without_the_package(tmp_path, line_scene, 
     assert main(["bench", line_scene, "--stage", "lines", "--quick", "--postures", "5",
                  "--baseline", str(tmp_path)]) == 1
     assert "has no muscle_ros package" in capsys.readouterr().err
+
+
+def test_process_stage_reports_both_rates_and_their_ratio(tmp_path):
+    """The offline stage on the small test arm: process with and without mesh export,
+    the live node, the ratio (quick sizes)."""
+    pytest.importorskip("rclpy")
+    pytest.importorskip("rosbags")
+    from conftest import TEST_SCENE
+
+    from muscle_ros.bench import process as stage
+    scene = tmp_path / "scene.yaml"
+    scene.write_text(TEST_SCENE)
+    lines = []
+    res = stage.run(str(scene), quick=True, out=lines.append)
+    assert res["messages"] == 200 and res["mesh_files"] == 200 * 3
+    for key in ("meshes_rate", "plain_rate", "node_closed_loop_rate", "node_flood_rate"):
+        assert math.isfinite(res[key]) and res[key] > 0, key
+    text = "\n".join(lines)
+    assert "process --export-meshes:" in text and "ratio process --export-meshes / node" in text

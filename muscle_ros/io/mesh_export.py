@@ -60,13 +60,17 @@ def _vertices(v: np.ndarray, colors) -> tuple[bytes, str]:
                                     "property uchar blue\nproperty uchar alpha\n")
 
 
-def _write(path, n_vertices: int, n_faces: int, vert: bytes, props: str, faces: bytes,
-           index_type: str) -> None:
+def _encode(n_vertices: int, n_faces: int, vert: bytes, props: str, faces: bytes,
+            index_type: str) -> bytes:
     header = (f"ply\nformat binary_little_endian 1.0\ncomment muscle_ros\n"
               f"element vertex {n_vertices}\n{props}element face {n_faces}\n"
               f"property list uchar {index_type} vertex_indices\nend_header\n").encode("ascii")
+    return header + vert + faces
+
+
+def _write(path, data: bytes) -> None:
     with open(path, "wb") as fh:
-        fh.write(header + vert + faces)
+        fh.write(data)
 
 
 def write_ply(path, vertices, triangles, colors=None) -> None:
@@ -81,7 +85,7 @@ def write_ply(path, vertices, triangles, colors=None) -> None:
     _check(path, v, t)
     vert, props = _vertices(v, colors)
     faces, index_type = _faces(t, len(v))
-    _write(path, len(v), len(t), vert, props, faces, index_type)
+    _write(path, _encode(len(v), len(t), vert, props, faces, index_type))
 
 
 class PlySequence:
@@ -96,6 +100,13 @@ class PlySequence:
 
     def write(self, frame: int, vertices, triangles, colors=None) -> str:
         """Write frame ``frame``; returns its path. Checks as :func:`write_ply`."""
+        path, data = self.encode(frame, vertices, triangles, colors)
+        _write(path, data)
+        return path
+
+    def encode(self, frame: int, vertices, triangles, colors=None) -> tuple[str, bytes]:
+        """``(path, file bytes)`` of frame ``frame`` (to write elsewhere, e.g. a
+        writer thread); checks as :func:`write_ply`."""
         path = frame_path(self.directory, self.muscle, frame)
         v = np.ascontiguousarray(vertices, dtype="<f4")
         t = np.asarray(triangles).reshape(-1, 3)
@@ -109,5 +120,4 @@ class PlySequence:
             self._tri = t.copy()
             self._faces = (*_faces(t, len(v)), len(v))
         vert, props = _vertices(v, colors)
-        _write(path, len(v), len(t), vert, props, self._faces[0], self._faces[1])
-        return path
+        return path, _encode(len(v), len(t), vert, props, self._faces[0], self._faces[1])
