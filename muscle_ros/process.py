@@ -11,7 +11,7 @@ takes the bag's receive time), one ``scene.update``, the same diagnostics
 rosbag2 MCAP file (:mod:`muscle_ros.io.mcap_bag`) holding:
 
 =========================  ==================================  =========================
-``/joint_states``          the input, as recorded              the recorded QoS
+``/joint_states``          the input (the bag's topic name)   the recorded QoS
 ``/muscle_diagnostics``    DiagnosticArray, every update       reliable
 ``/muscle_markers``        Marker per muscle, ``marker_rate``  reliable
 ``/muscle_markers_array``  the last marker set, once           reliable, transient local
@@ -188,7 +188,7 @@ def process_bag(bag_path, out_path, scene_path=None, topic: str = "joint_states"
             else {}
         try:
             with BagWriter(out_path, overwrite=True) as out:
-                out.add_topic("/joint_states", JOINT_STATE,
+                out.add_topic(bag.topic, JOINT_STATE,
                               bag.offered_qos[0] if bag.offered_qos else QOS_SENSOR_DATA)
                 out.add_topic("/muscle_diagnostics", DIAGNOSTIC_ARRAY, qos(depth=10))
                 out.add_topic("/muscle_markers", MARKER, qos(depth=20))
@@ -200,7 +200,7 @@ def process_bag(bag_path, out_path, scene_path=None, topic: str = "joint_states"
                 for t_ns, data in bag.messages():
                     st.messages += 1
                     bar.update(1)
-                    out.write("/joint_states", t_ns, data)
+                    out.write(bag.topic, t_ns, data)
                     sec, nsec, names, positions = bag.decode(data)
                     sample = joint_input.convert(names, positions, (sec, nsec), t_ns * 1e-9)
                     if not sample.accepted:

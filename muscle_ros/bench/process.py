@@ -77,6 +77,8 @@ def run(scene_path: str, quick: bool = False, out=print) -> dict:
     out(f"  process, no mesh export: {res['plain_rate']:7.0f} messages/s")
     out(f"  live node with a marker subscriber: closed loop {res['node_closed_loop_rate']:.0f} "
         f"updates/s, flood {res['node_flood_rate']:.0f} updates/s")
-    out(f"  ratio process --export-meshes / node: {res['meshes_rate'] / res['node_closed_loop_rate']:.2f} "
-        f"(closed loop), {res['meshes_rate'] / max(res['node_flood_rate'], 1e-9):.2f} (flood)")
+    closed = res["meshes_rate"] / res["node_closed_loop_rate"]
+    flood = res["meshes_rate"] / max(res["node_flood_rate"], 1e-9)
+    out(f"  ratio process --export-meshes / node: {closed:.2f} (closed loop), "
+        f"{flood:.2f} (flood)")
     return res
