@@ -275,3 +275,36 @@ def test_an_interrupted_run_leaves_no_output(tmp_path, scene_file, sig):
     assert "interrupted" in err and "Traceback" not in err
     assert not (tmp_path / "o.mcap").exists() and not (tmp_path / "meshes").exists()
     assert leftovers(tmp_path) == []
+
+
+def test_ply_files_read_back_with_trimesh(tmp_path):
+    trimesh = pytest.importorskip("trimesh")
+    from muscle_ros.io.mesh_export import PlySequence, write_ply
+    box = trimesh.creation.box()
+    colors = np.tile([0.0, 0.5, 1.0, 1.0], (len(box.vertices), 1))
+    write_ply(tmp_path / "box.ply", box.vertices, box.faces, colors)
+    back = trimesh.load(tmp_path / "box.ply", process=False)
+    np.testing.assert_allclose(back.vertices, box.vertices, atol=1e-6)
+    np.testing.assert_array_equal(back.faces, box.faces)
+    np.testing.assert_array_equal(back.visual.vertex_colors[0], [0, 128, 255, 255])
+    # beyond 16-bit indices: 32-bit ones
+    big = np.random.default_rng(0).random((70000, 3))
+    tri = np.array([[0, 69999, 35000], [1, 2, 3]])
+    write_ply(tmp_path / "big.ply", big, tri)
+    np.testing.assert_array_equal(trimesh.load(tmp_path / "big.ply", process=False).faces, tri)
+    # a frame sequence: faces cached while the triangles stay, rebuilt when they change
+    (tmp_path / "m").mkdir()
+    seq = PlySequence(tmp_path, "m")
+    seq.write(0, box.vertices, box.faces)
+    seq.write(1, box.vertices + 1.0, box.faces)
+    seq.write(2, box.vertices, box.faces[::-1].copy())
+    for frame, (v, f) in enumerate([(box.vertices, box.faces), (box.vertices + 1.0, box.faces),
+                                    (box.vertices, box.faces[::-1])]):
+        m = trimesh.load(tmp_path / "m" / f"m_{frame:06d}.ply", process=False)
+        np.testing.assert_allclose(m.vertices, v, atol=1e-6)
+        np.testing.assert_array_equal(m.faces, f)
+    with pytest.raises(ValueError, match="non-finite"):
+        seq.write(3, np.full((8, 3), np.nan), box.faces)
+    with pytest.raises(ValueError, match="outside"):
+        write_ply(tmp_path / "bad.ply", box.vertices, box.faces + 100)
+    assert not (tmp_path / "m" / "m_000003.ply").exists() and not (tmp_path / "bad.ply").exists()

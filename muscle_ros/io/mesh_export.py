@@ -62,16 +62,17 @@ def _vertices(v: np.ndarray, colors) -> tuple[bytes, str]:
 
 
 def _encode(n_vertices: int, n_faces: int, vert: bytes, props: str, faces: bytes,
-            index_type: str) -> bytes:
+            index_type: str) -> tuple[bytes, bytes, bytes]:
     header = (f"ply\nformat binary_little_endian 1.0\ncomment muscle_ros\n"
               f"element vertex {n_vertices}\n{props}element face {n_faces}\n"
               f"property list uchar {index_type} vertex_indices\nend_header\n").encode("ascii")
-    return header + vert + faces
+    return header, vert, faces
 
 
-def _write(path, data: bytes) -> None:
+def _write(path, data) -> None:
     with open(path, "wb") as fh:
-        fh.write(data)
+        for part in data:
+            fh.write(part)
 
 
 def write_ply(path, vertices, triangles, colors=None) -> None:
@@ -96,7 +97,7 @@ class PlySequence:
 
     def __init__(self, directory, muscle: str):
         self.directory, self.muscle = directory, muscle
-        self._tri = None
+        self._tri = self._src = None
         self._faces = None
 
     def write(self, frame: int, vertices, triangles, colors=None) -> str:
@@ -105,20 +106,23 @@ class PlySequence:
         _write(path, data)
         return path
 
-    def encode(self, frame: int, vertices, triangles, colors=None) -> tuple[str, bytes]:
-        """``(path, file bytes)`` of frame ``frame`` (to write elsewhere, e.g. a
-        writer thread); checks as :func:`write_ply`."""
+    def encode(self, frame: int, vertices, triangles, colors=None) -> tuple[str, tuple]:
+        """``(path, parts)`` of frame ``frame``: the file is ``b"".join(parts)``
+        (header, vertices, faces). Checks as :func:`write_ply`."""
         path = frame_path(self.directory, self.muscle, frame)
         v = np.ascontiguousarray(vertices, dtype="<f4")
         t = np.asarray(triangles).reshape(-1, 3)
-        same = self._tri is not None and (t is self._tri or (
-            t.shape == self._tri.shape and np.array_equal(t, self._tri)))
+        # the core hands out the same read-only triangle array every frame: identity
+        # is enough then; anything else is compared with the copy kept
+        same = self._tri is not None and (
+            (t is self._src and not t.flags.writeable)
+            or (t.shape == self._tri.shape and np.array_equal(t, self._tri)))
         if same and len(v) == self._faces[2]:
             if not np.isfinite(v).all():
                 raise ValueError(f"{path}: non-finite vertex coordinates")
         else:
             _check(path, v, t)
-            self._tri = t.copy()
+            self._tri, self._src = t.copy(), t
             self._faces = (*_faces(t, len(v)), len(v))
         vert, props = _vertices(v, colors)
         return path, _encode(len(v), len(t), vert, props, self._faces[0], self._faces[1])
