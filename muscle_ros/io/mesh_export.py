@@ -115,14 +115,14 @@ class PlySequence:
         # the core hands out the same read-only triangle array every frame: identity
         # is enough then; anything else is compared with the copy kept
         same = self._tri is not None and (
-            (t is self._src and not t.flags.writeable)
+            (triangles is self._src and not getattr(triangles, "flags", t.flags).writeable)
             or (t.shape == self._tri.shape and np.array_equal(t, self._tri)))
         if same and len(v) == self._faces[2]:
             if not np.isfinite(v).all():
                 raise ValueError(f"{path}: non-finite vertex coordinates")
         else:
             _check(path, v, t)
-            self._tri, self._src = t.copy(), t
+            self._tri, self._src = t.copy(), triangles
             self._faces = (*_faces(t, len(v)), len(v))
         vert, props = _vertices(v, colors)
         return path, _encode(len(v), len(t), vert, props, self._faces[0], self._faces[1])
