@@ -3,7 +3,9 @@
 
 No launch: the replay runs as its own process (``python -m muscle_ros.cli replay``)
 on an isolated domain (random id, discovery limited to this machine). The bags
-are written here with rosbags' Writer (sqlite3 and MCAP storage). The timing itself
+are written here with rosbags' Writer (sqlite3 and MCAP storage). One test plays a
+bag into the node and compares its muscle lengths with ``muscle-ros process`` of the
+same bag. The timing itself
 (--rate, --start, --duration, --loop, /clock values) is checked on a simulated
 clock in test_bags.py; here every wait polls a condition with a generous bound and
 no wall-clock figure is asserted.
@@ -26,7 +28,7 @@ from conftest import Recorder, wait_for
 rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("rosbags")
 
-from rosbags.rosbag2 import StoragePlugin, Writer  # noqa: E402
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer  # noqa: E402
 
 from muscle_ros.io.mcap_bag import JOINT_STATE, joint_state_cdr, qos, typestore  # noqa: E402
 
@@ -208,3 +210,58 @@ def test_replay_rejects_bad_options(tmp_path):
                              text=True, timeout=RUN_TIMEOUT)
         assert res.returncode == 1 and words in res.stderr, res.stderr
         assert str(tmp_path / "bag") in res.stderr and "Traceback" not in res.stderr
+
+
+def test_replayed_into_the_node_gives_the_lengths_of_process(tmp_path, probe):
+    """The bag played live into the node and the same bag processed offline: the same
+    muscle lengths, message for message, to 1e-9 m."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.parameter import Parameter
+
+    from conftest import TEST_SCENE
+    from muscle_ros.process import process_bag
+    from muscle_ros.ros.node import MuscleNode
+
+    names = ["shoulder_abduction", "elbow_flexion", "forearm_pronation"]
+    n = 25
+    with Writer(tmp_path / "bag", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c = w.add_connection("/joint_states", JOINT_STATE, typestore=typestore(),
+                             offered_qos_profiles=[qos(reliable=True, depth=100)])
+        for i in range(n):
+            t = T0 + i * PERIOD
+            w.write(c, t, joint_state_cdr(t // 10**9, t % 10**9, names,
+                                          [0.03 * i, 0.08 * i, -0.05 * i]))
+    scene = tmp_path / "scene.yaml"
+    scene.write_text(TEST_SCENE)
+    process_bag(tmp_path / "bag", tmp_path / "out.mcap", scene_path=scene, progress=False)
+    offline = {}
+    ts = typestore()
+    with Reader(tmp_path / "out.mcap") as r:
+        conns = [x for x in r.connections if x.topic == "/muscle_diagnostics"]
+        for _, _, data in r.messages(conns):
+            arr = ts.deserialize_cdr(data, "diagnostic_msgs/msg/DiagnosticArray")
+            offline[(arr.header.stamp.sec, arr.header.stamp.nanosec)] = {
+                s.name: float({kv.key: kv.value for kv in s.values}["length"])
+                for s in arr.status}
+    assert len(offline) == n
+
+    # the node takes the stream reliably here, so that it sees every posture
+    node = MuscleNode(context=probe.ctx, parameter_overrides=[
+        Parameter("scene_file", value=str(scene)), Parameter("diagnostics_rate", value=0.0),
+        Parameter("qos_overrides./joint_states.subscription.reliability", value="reliable"),
+        Parameter("qos_overrides./joint_states.subscription.depth", value=100)])
+    probe.executor.add_node(node)
+    try:
+        diags = probe.listen(DiagnosticArray, "muscle_diagnostics", reliable())
+        code, _, err = finish(replay(probe, tmp_path / "bag"))
+        assert code == 0, err
+        assert wait_for(lambda: len(diags) >= n, timeout=60), (len(diags), node.stats)
+        assert node.stats.received == n and node.stats.dropped == 0
+        for arr in diags.snapshot():
+            want = offline[(arr.header.stamp.sec, arr.header.stamp.nanosec)]
+            for s in arr.status:
+                live = float({kv.key: kv.value for kv in s.values}["length"])
+                assert abs(live - want[s.name]) <= 1e-9, (s.name, live, want[s.name])
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()
