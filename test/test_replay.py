@@ -265,3 +265,32 @@ def test_replayed_into_the_node_gives_the_lengths_of_process(tmp_path, probe):
     finally:
         probe.executor.remove_node(node)
         node.destroy_node()
+
+
+def test_the_demo_recording_is_a_rosbag2_mcap_with_the_qos(tmp_path, monkeypatch):
+    """The demo's out/demo.mcap goes through the same writer: rosbag2 metadata record,
+    each channel's offered QoS (the latched array transient local), readable by rosbags."""
+    import yaml
+    from mcap.reader import make_reader
+
+    from conftest import TEST_SCENE
+    from muscle_ros.ros.demo import run_demo
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")
+    scene = tmp_path / "scene.yaml"
+    scene.write_text(TEST_SCENE)
+    summary = run_demo(duration=1.5, out_dir=str(tmp_path / "out"), scene_path=str(scene),
+                       domain_id=random.randint(1, 200), live=False)
+    assert sorted(os.listdir(tmp_path / "out")) == ["demo.mcap", "muscle_lengths.png"]
+    with open(summary["mcap"], "rb") as fh:
+        reader = make_reader(fh)
+        (meta,) = [m for m in reader.iter_metadata() if m.name == "rosbag2"]
+        info = yaml.safe_load(meta.metadata["serialized_metadata"])
+        channels = {c.topic: c for c in reader.get_summary().channels.values()}
+    assert info["message_count"] == sum(summary["recorded"].values()) > 0
+    offered = {t: yaml.safe_load(c.metadata["offered_qos_profiles"])[0]
+               for t, c in channels.items()}
+    assert offered["/muscle_markers_array"]["durability"] == "transient_local"
+    assert offered["/joint_states"]["reliability"] == "best_effort"
+    assert offered["/muscle_markers"]["depth"] == 20
+    with Reader(summary["mcap"]) as r:
+        assert r.message_count == info["message_count"]
