@@ -294,3 +294,17 @@ def test_the_demo_recording_is_a_rosbag2_mcap_with_the_qos(tmp_path, monkeypatch
     assert offered["/muscle_markers"]["depth"] == 20
     with Reader(summary["mcap"]) as r:
         assert r.message_count == info["message_count"]
+
+
+def test_replay_topic_remapped_with_ros_args(tmp_path, probe):
+    from sensor_msgs.msg import JointState
+    sent = record(tmp_path / "bag", n=10)
+    rec = probe.listen(JointState, "/arm/joint_states", reliable(), raw=True)
+    proc = subprocess.Popen([sys.executable, "-m", "muscle_ros.cli", "replay",
+                             str(tmp_path / "bag"), "--wait-for-subscriber", "--ros-args", "-r",
+                             "/joint_states:=/arm/joint_states"], env=probe.env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    code, _, err = finish(proc)
+    assert code == 0, err
+    assert wait_for(lambda: len(rec) >= len(sent), timeout=30), len(rec)
+    assert rec.snapshot() == sent

@@ -14,7 +14,9 @@ its publishers:
   what rclpy's time source subscribes with) at ``--clock-rate`` Hz: nodes run
   with ``use_sim_time:=true`` then follow the bag's time.
 
-Ctrl-C or SIGTERM stops it between two messages; exit 0. A bag that cannot be
+At the end it waits (at most :data:`ACKED_WAIT_SEC`) until reliable
+subscribers have acknowledged every message, so the last ones are not lost
+when the process exits. Ctrl-C or SIGTERM stops it between two messages; exit 0. A bag that cannot be
 used is one line on stderr naming the file and the problem, exit 1.
 """
 from __future__ import annotations
@@ -29,6 +31,8 @@ __all__ = ["add_arguments", "replay_main", "run_replay"]
 
 #: Seconds ``--wait-for-subscriber`` waits at most.
 WAIT_SUBSCRIBER_SEC = 30.0
+#: Seconds the end waits at most for reliable subscribers to acknowledge every message.
+ACKED_WAIT_SEC = 5.0
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -78,6 +82,7 @@ def run_replay(bag_path, topic: str = "joint_states", rate: float = 1.0, loop: b
     that ends the playback when set. Raises BagError, ValueError."""
     import rclpy
     from rclpy.context import Context
+    from rclpy.duration import Duration
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
@@ -113,6 +118,9 @@ def run_replay(bag_path, topic: str = "joint_states", rate: float = 1.0, loop: b
                         and time.monotonic() < end:
                     time.sleep(0.02)
             stats = player.run(pub.publish, publish_clock if clock else None, stop.is_set)
+            # a reliable subscriber may still be repairing the last messages: leaving
+            # now would lose them (what ros2 bag play's --wait-for-all-acked is for)
+            pub.wait_for_all_acked(Duration(seconds=ACKED_WAIT_SEC))
             if stream is not None:
                 stream.write(f"replayed {stats.published} messages of {bag.path} "
                              f"({bag.topic}, {stats.passes} pass(es)"
