@@ -60,13 +60,20 @@ class ProcessStats:
     bad_results: int = 0       # updates whose result was not finite (nothing written)
     marker_sets: int = 0       # marker sets written
     mesh_files: int = 0        # PLY files written
-    seconds: float = 0.0       # wall time of the loop
+    seconds: float = 0.0       # wall time, from the first message to the files in place
+    cpu_seconds: float = 0.0   # CPU time of this process over the same span (all threads)
     out_bytes: int = 0
 
     @property
     def rate(self) -> float:
         """JointState messages per second of wall time."""
         return self.messages / self.seconds if self.seconds > 0 else 0.0
+
+    @property
+    def cpu_rate(self) -> float:
+        """JointState messages per second of CPU time (what a machine shared with
+        other jobs changes less than the wall-time rate)."""
+        return self.messages / self.cpu_seconds if self.cpu_seconds > 0 else 0.0
 
 
 _ENCODED: dict = {}
@@ -196,7 +203,7 @@ def process_bag(bag_path, out_path, scene_path=None, topic: str = "joint_states"
                 last_marker_t, last_blobs, last_log = None, None, None
                 bar = tqdm(total=bag.count, unit="msg", disable=not progress, file=stream,
                            desc=os.path.basename(os.fspath(bag_path)), mininterval=0.5)
-                t_begin = time.perf_counter()
+                t_begin, cpu_begin = time.perf_counter(), time.process_time()
                 for t_ns, data in bag.messages():
                     st.messages += 1
                     bar.update(1)
@@ -244,6 +251,7 @@ def process_bag(bag_path, out_path, scene_path=None, topic: str = "joint_states"
             if meshes_out:
                 meshes_out.commit()
             st.seconds = time.perf_counter() - t_begin     # finishing and moving included
+            st.cpu_seconds = time.process_time() - cpu_begin
         except BaseException:
             if meshes_out:
                 meshes_out.abort()
@@ -306,7 +314,7 @@ def process_main(args) -> int:
         signal.signal(signal.SIGTERM, previous)
     extra = f", {st.mesh_files} PLY files in {args.export_meshes}" if args.export_meshes else ""
     print(f"processed {st.messages} JointState messages in {st.seconds:.2f} s "
-          f"({st.rate:.0f} messages/s): {st.updates} updates, {st.dropped} dropped, "
+          f"({st.rate:.0f} messages/s; {st.cpu_rate:.0f} per s of CPU): {st.updates} updates, {st.dropped} dropped, "
           f"{st.bad_results} not finite; wrote {args.out} ({st.out_bytes / 1e6:.1f} MB, "
           f"{st.marker_sets} marker sets){extra}")
     return 0

@@ -56,12 +56,14 @@ def run(scene_path: str, quick: bool = False, out=print) -> dict:
         st = process_bag(bag, os.path.join(tmp, "meshes.mcap"), scene_path, progress=False,
                          export_meshes=os.path.join(tmp, "meshes"))
         res["meshes_rate"] = st.rate
+        res["meshes_cpu_rate"] = st.cpu_rate
         res["mesh_files"] = st.mesh_files
         res["meshes_bytes"] = sum(os.path.getsize(os.path.join(d, f))
                                   for d, _, fs in os.walk(os.path.join(tmp, "meshes"))
                                   for f in fs)
         st2 = process_bag(bag, os.path.join(tmp, "plain.mcap"), scene_path, progress=False)
         res["plain_rate"] = st2.rate
+        res["plain_cpu_rate"] = st2.cpu_rate
         res["mcap_bytes"] = st2.out_bytes
     from .node import _measure
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")
@@ -72,9 +74,10 @@ def run(scene_path: str, quick: bool = False, out=print) -> dict:
     out(f"\noffline processing (muscle-ros process), {n} JointState messages of the demo "
         f"motion at 100 Hz, against the live node in the same run:")
     out(f"  process --export-meshes: {res['meshes_rate']:7.0f} messages/s "
-        f"({res['mesh_files']} PLY files, {res['meshes_bytes'] / 1e6:.0f} MB; markers at 10 Hz "
-        f"of bag time)")
-    out(f"  process, no mesh export: {res['plain_rate']:7.0f} messages/s")
+        f"({res['meshes_cpu_rate']:.0f} per s of CPU; {res['mesh_files']} PLY files, "
+        f"{res['meshes_bytes'] / 1e6:.0f} MB; markers at 10 Hz of bag time)")
+    out(f"  process, no mesh export: {res['plain_rate']:7.0f} messages/s "
+        f"({res['plain_cpu_rate']:.0f} per s of CPU)")
     out(f"  live node with a marker subscriber: closed loop {res['node_closed_loop_rate']:.0f} "
         f"updates/s, flood {res['node_flood_rate']:.0f} updates/s")
     closed = res["meshes_rate"] / res["node_closed_loop_rate"]
