@@ -58,6 +58,9 @@ class ProcessStats:
     updates: int = 0           # model updates (accepted messages)
     dropped: int = 0           # messages the node would drop (mismatch, empty, ...)
     bad_results: int = 0       # updates whose result was not finite (nothing written)
+    no_scene_joint: int = 0    # accepted messages naming none of the scene's joints
+    bag_joints: tuple = ()     # the joint names of the first such message
+    scene_joints: tuple = ()
     marker_sets: int = 0       # marker sets written
     mesh_files: int = 0        # PLY files written
     seconds: float = 0.0       # wall time, from the first message to the files in place
@@ -187,7 +190,7 @@ def process_bag(bag_path, out_path, scene_path=None, topic: str = "joint_states"
     joint_input = JointInput(scene.joint_names)
     volumes = VolumeRatios()
     period_ns = int(round(1e9 / marker_rate)) if marker_rate > 0 else 0
-    st = ProcessStats()
+    st = ProcessStats(scene_joints=tuple(scene.joint_names))
 
     with JointStateBag(bag_path, topic) as bag:
         meshes_out = _MeshFolders(export_meshes, scene.muscle_names) if export_meshes else None
@@ -213,6 +216,9 @@ def process_bag(bag_path, out_path, scene_path=None, topic: str = "joint_states"
                     if not sample.accepted:
                         st.dropped += 1
                         continue
+                    if not sample.positions and not sample.non_finite:
+                        st.no_scene_joint += 1          # the update holds the last posture
+                        st.bag_joints = st.bag_joints or tuple(names[:8])
                     # the marker gate in integer ns: float seconds of an epoch stamp
                     # resolve only ~0.2 us, enough to miss a period by a hair
                     t_gate = sec * 1_000_000_000 + nsec if sample.stamped else t_ns
@@ -312,6 +318,11 @@ def process_main(args) -> int:
         return 130
     finally:
         signal.signal(signal.SIGTERM, previous)
+    if st.no_scene_joint:
+        print(f"muscle-ros process: warning: {st.no_scene_joint} of {st.updates} JointState "
+              f"messages name none of the scene's joints (the bag has "
+              f"{', '.join(st.bag_joints)}; the scene drives "
+              f"{', '.join(st.scene_joints)})", file=sys.stderr)
     extra = f", {st.mesh_files} PLY files in {args.export_meshes}" if args.export_meshes else ""
     print(f"processed {st.messages} JointState messages in {st.seconds:.2f} s "
           f"({st.rate:.0f} messages/s; {st.cpu_rate:.0f} per s of CPU): {st.updates} updates, {st.dropped} dropped, "

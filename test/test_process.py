@@ -308,3 +308,14 @@ def test_ply_files_read_back_with_trimesh(tmp_path):
     with pytest.raises(ValueError, match="outside"):
         write_ply(tmp_path / "bad.ply", box.vertices, box.faces + 100)
     assert not (tmp_path / "m" / "m_000003.ply").exists() and not (tmp_path / "bad.ply").exists()
+
+
+def test_a_bag_naming_none_of_the_scene_joints_is_warned_about(tmp_path, scene_file):
+    t = T0 + np.arange(5) * PERIOD
+    write_joint_states(tmp_path / "other.mcap", t, ["wrist_x", "wrist_y"], np.zeros((5, 2)))
+    res = run_cli("process", tmp_path / "other.mcap", "--out", tmp_path / "o.mcap", "--scene",
+                  scene_file, "--quiet")
+    assert res.returncode == 0, res.stderr
+    assert "5 of 5 JointState messages name none of the scene's joints (the bag has " \
+           "wrist_x, wrist_y; the scene drives shoulder_abduction" in res.stderr
+    assert "processed 5 JointState messages" in res.stdout

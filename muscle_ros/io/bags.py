@@ -107,7 +107,7 @@ class JointStateBag:
                             for q in getattr(c.ext, "offered_qos_profiles", [])]
         self.message_definition = info.msgdef.data
         self.start_ns, self.end_ns = self._time_range()
-        from ..io.mcap_bag import typestore
+        from .mcap_bag import typestore
         self._ts = typestore()
 
     def _time_range(self) -> tuple[int, int]:
