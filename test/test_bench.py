@@ -228,7 +228,8 @@ def test_process_stage_reports_both_rates_and_their_ratio(tmp_path):
     lines = []
     res = stage.run(str(scene), quick=True, out=lines.append)
     assert res["messages"] == 200 and res["mesh_files"] == 200 * 3
-    for key in ("meshes_rate", "plain_rate", "node_closed_loop_rate", "node_flood_rate"):
+    for key in ("meshes_rate", "plain_rate", "node_rate"):
         assert math.isfinite(res[key]) and res[key] > 0, key
     text = "\n".join(lines)
-    assert "process --export-meshes:" in text and "ratio process --export-meshes / node" in text
+    assert "process --export-meshes:" in text and "ratio process --export-meshes / live node" \
+        in text

@@ -5,10 +5,10 @@ meshes out, no ROS graph) and its ratio to the live node's rate measured in the
 same run. A bag of the demo motion at 100 Hz is written to a temporary folder,
 then processed twice: with ``--export-meshes`` (meshes computed and written as
 PLY for every message, markers at the default 10 Hz of bag time) and without
-(meshes only for the marker sets). The live node is the ``node`` stage's
-measurement with a marker subscriber (meshes and markers for every update): its
-closed-loop rate (one posture at a time) and its flood rate (postures sent
-faster than it can take them).
+(meshes only for the marker sets). The live node, with a marker subscriber
+(meshes and Markers for every update, as ``process --export-meshes`` has meshes
+for every message), is measured in the same run: its
+sustained rate when it is given the postures at once (:func:`live_node_rate`).
 
     muscle-ros bench [SCENE] --stage process
 
@@ -20,6 +20,8 @@ import math
 import os
 import random
 import tempfile
+import threading
+import time
 
 import numpy as np
 
@@ -37,6 +39,91 @@ def _motion_bag(scene, path, n: int) -> None:
     q = np.array([motion(0.01 * i) for i in range(n)])
     stamps = 1_700_000_000_000_000_000 + np.arange(n, dtype=np.int64) * 10_000_000
     write_joint_states(path, stamps, scene.joint_names, q)
+
+
+def live_node_rate(scene_path: str, n: int) -> float:
+    """Updates per second of wall time of a :class:`~muscle_ros.ros.node.MuscleNode`
+    given ``n`` distinct postures at once, with a marker subscriber (so it builds
+    meshes and publishes Markers on every update, ``max_marker_rate`` 0), in this
+    process on an isolated domain. The stream is reliable with queues deeper than
+    ``n`` on both sides, so the node takes every posture; the figure is its
+    sustained rate. (The ``node`` stage's closed loop waits for every Marker of a
+    posture, which on a loaded machine can wait for ever for one held back.)"""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+    from sensor_msgs.msg import JointState
+    from diagnostic_msgs.msg import DiagnosticArray
+    from visualization_msgs.msg import Marker
+
+    from ..ros.demo import demo_motion
+    from ..ros.middleware import use_bundled_profile
+    from ..ros.node import MuscleNode
+
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")
+    use_bundled_profile()
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=random.randint(1, 200),
+               signal_handler_options=SignalHandlerOptions.NO)
+    deep = QoSProfile(depth=max(1000, 2 * n), reliability=ReliabilityPolicy.RELIABLE)
+    node = MuscleNode(context=ctx, parameter_overrides=[
+        Parameter("scene_file", value=os.fspath(scene_path)),
+        Parameter("diagnostics_rate", value=0.0),
+        Parameter("qos_overrides./joint_states.subscription.reliability", value="reliable"),
+        Parameter("qos_overrides./joint_states.subscription.depth", value=deep.depth)])
+    probe = rclpy.create_node("bench_process_probe", context=ctx)
+    probe.create_subscription(Marker, "muscle_markers", lambda m: None, deep, raw=True)
+    probe.create_subscription(DiagnosticArray, "muscle_diagnostics", lambda m: None, deep,
+                              raw=True)
+    pub = probe.create_publisher(JointState, "joint_states", deep)
+    executors = [SingleThreadedExecutor(context=ctx) for _ in range(2)]
+    executors[0].add_node(node)
+    executors[1].add_node(probe)
+    threads = [threading.Thread(target=e.spin, daemon=True) for e in executors]
+    for th in threads:
+        th.start()
+    names = node.scene.joint_names
+    motion = demo_motion(names)
+
+    def send(i0, count):
+        for i in range(i0, i0 + count):
+            m = JointState()
+            m.header.stamp.sec, m.header.stamp.nanosec = 1000 + i // 100, (i % 100) * 10_000_000
+            m.name = names
+            m.position = motion(0.01 * i).tolist()
+            pub.publish(m)
+
+    def wait_updates(count, timeout):
+        end = time.monotonic() + timeout
+        while node.stats.updates < count:
+            if time.monotonic() > end:
+                raise RuntimeError(f"the node made {node.stats.updates} of {count} updates "
+                                   f"in {timeout:.0f} s")
+            time.sleep(0.002)
+    try:
+        end = time.monotonic() + 30.0
+        while pub.get_subscription_count() == 0 or node.count_subscribers("muscle_markers") == 0:
+            if time.monotonic() > end:
+                raise RuntimeError("the node and the probe never matched")
+            time.sleep(0.01)
+        warm = 20
+        send(0, warm)
+        wait_updates(warm, 120.0)
+        t0 = time.perf_counter()
+        send(warm, n)
+        wait_updates(warm + n, 600.0)
+        return n / (time.perf_counter() - t0)
+    finally:
+        for e in executors:
+            e.shutdown(timeout_sec=5.0)
+        for th in threads:
+            th.join(timeout=10.0)
+        node.destroy_node()
+        probe.destroy_node()
+        ctx.try_shutdown()
 
 
 def run(scene_path: str, quick: bool = False, out=print) -> dict:
@@ -65,12 +152,8 @@ def run(scene_path: str, quick: bool = False, out=print) -> dict:
         res["plain_rate"] = st2.rate
         res["plain_cpu_rate"] = st2.cpu_rate
         res["mcap_bytes"] = st2.out_bytes
-    from .node import _measure
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")
-    live = _measure(scene_path, None, True, 60 if quick else 300, 10 if quick else 30,
-                    1.0 if quick else 3.0, random.randint(1, 200))
-    res["node_closed_loop_rate"] = live["closed_loop_rate"]
-    res["node_flood_rate"] = live["flood_update_rate"]
+    live = live_node_rate(scene_path, 60 if quick else 300)
+    res["node_rate"] = live
     out(f"\noffline processing (muscle-ros process), {n} JointState messages of the demo "
         f"motion at 100 Hz, against the live node in the same run:")
     out(f"  process --export-meshes: {res['meshes_rate']:7.0f} messages/s "
@@ -78,10 +161,8 @@ def run(scene_path: str, quick: bool = False, out=print) -> dict:
         f"{res['meshes_bytes'] / 1e6:.0f} MB; markers at 10 Hz of bag time)")
     out(f"  process, no mesh export: {res['plain_rate']:7.0f} messages/s "
         f"({res['plain_cpu_rate']:.0f} per s of CPU)")
-    out(f"  live node with a marker subscriber: closed loop {res['node_closed_loop_rate']:.0f} "
-        f"updates/s, flood {res['node_flood_rate']:.0f} updates/s")
-    closed = res["meshes_rate"] / res["node_closed_loop_rate"]
-    flood = res["meshes_rate"] / max(res["node_flood_rate"], 1e-9)
-    out(f"  ratio process --export-meshes / node: {closed:.2f} (closed loop), "
-        f"{flood:.2f} (flood)")
+    out(f"  live node, a marker subscriber (meshes and markers every update): "
+        f"{res['node_rate']:.0f} updates/s")
+    out(f"  ratio process --export-meshes / live node: "
+        f"{res['meshes_rate'] / res['node_rate']:.2f}")
     return res
