@@ -69,10 +69,17 @@ def _encode(n_vertices: int, n_faces: int, vert: bytes, props: str, faces: bytes
     return header, vert, faces
 
 
-def _write(path, data) -> None:
-    with open(path, "wb") as fh:
-        for part in data:
-            fh.write(part)
+def _write(path, parts) -> None:
+    """One file from ``parts`` (bytes), with one gathering system call: Python's
+    buffered file object costs more than the write itself at a few files a frame."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    try:
+        done = os.writev(fd, parts)
+        rest = b"".join(parts)[done:] if done < sum(len(p) for p in parts) else b""
+        while rest:                              # a short write (a full disk, a signal)
+            rest = rest[os.write(fd, rest):]
+    finally:
+        os.close(fd)
 
 
 def write_ply(path, vertices, triangles, colors=None) -> None:
