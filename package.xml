@@ -31,8 +31,10 @@
   <!-- pip's mcap-ros2-support, which brings the mcap writer (mcap) with it;
        rosdep has no key for mcap alone -->
   <exec_depend>mcap-ros2-support</exec_depend>
-  <!-- bags of joint states (muscle-ros bvh2bag) -->
+  <!-- pip's rosbags: reading and writing rosbag2 bags (replay, process) -->
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- rosgraph_msgs/Clock: the /clock that muscle-ros replay publishes -->
+  <exec_depend>rosgraph_msgs</exec_depend>
   <!-- BVH motion capture (muscle-ros bvh2bag, play-bvh) also needs the pip package
        bvhio (pinned in requirements.txt); rosdep has no key for it, so it cannot be
        declared here: `pip install bvhio==1.5.4`. The node does not need it. -->

@@ -12,9 +12,6 @@ rosbag2 bag (a folder with ``metadata.yaml``; MCAP or sqlite3 storage), as
 """
 from __future__ import annotations
 
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -29,9 +26,6 @@ __all__ = ["clip_joint_states", "write_joint_states", "bvh_to_bag", "JOINT_STATE
 
 JOINT_STATES_TOPIC = "/joint_states"
 STORAGES = ("mcap", "sqlite3")
-#: The QoS the bag says its joint states were offered with: what robot_state_publisher's
-#: and joint_state_publisher's publishers offer (reliable, volatile, keep last 10).
-_QOS = dict(history="KEEP_LAST", depth=10, reliability="RELIABLE", durability="VOLATILE")
 
 
 def clip_joint_states(clip_path, map_path, scene_path=None) -> MappedClip:
@@ -45,66 +39,23 @@ def clip_joint_states(clip_path, map_path, scene_path=None) -> MappedClip:
     return map_clip(clip, jmap, spec)
 
 
-def _stamp(ns: int) -> tuple[int, int]:
-    return ns // 1_000_000_000, ns % 1_000_000_000
-
-
 def write_joint_states(out, stamps_ns, names, positions, topic: str = JOINT_STATES_TOPIC,
                        storage: str = "mcap") -> Path:
-    """Write one ``sensor_msgs/JointState`` per row into a new rosbag2 bag ``out``.
+    """Write one ``sensor_msgs/JointState`` per row into a new rosbag2 bag ``out``, with
+    the package's one bag writer (:func:`.mcap_bag.write_joint_states`: staged under a
+    temporary name and renamed, rosbag2's metadata record and offered QoS).
 
     stamps_ns : (F,) int, ns (header stamp and log time); names : (J,) str;
-    positions : (F, J) float, rad or m, all finite. ``out`` must not exist. Returns
-    the bag's path.
+    positions : (F, J) float, rad or m, all finite. ``out`` must not exist (a path
+    ending in ``.mcap`` is one file, any other a rosbag2 folder). Returns the bag's path.
     """
-    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, \
-        QosReliability, QosTime
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore
-
-    out = Path(out)
-    positions = np.asarray(positions, dtype=np.float64)
-    stamps_ns = np.asarray(stamps_ns, dtype=np.int64)
-    if positions.ndim != 2 or positions.shape != (len(stamps_ns), len(names)):
-        raise ValueError(f"positions must be (frames, joints) = ({len(stamps_ns)}, "
-                         f"{len(names)}), found {positions.shape}")
-    if not np.isfinite(positions).all():
-        raise ValueError("positions hold non-finite numbers; nothing written")
+    from .mcap_bag import write_joint_states as write_bag
     if storage not in STORAGES:
         raise ValueError(f"unknown storage '{storage}' (expected one of {', '.join(STORAGES)})")
-    if out.exists() or out.is_symlink():
-        raise FileExistsError(f"{out} exists already; remove it or choose another name")
-    parent = out.parent if str(out.parent) else Path(".")
-    if not parent.is_dir():
-        raise FileNotFoundError(f"{parent}: no such folder for the bag")
-
-    ts = get_typestore(Stores.ROS2_JAZZY)
-    joint_state = ts.types["sensor_msgs/msg/JointState"]
-    header = ts.types["std_msgs/msg/Header"]
-    time = ts.types["builtin_interfaces/msg/Time"]
-    zero = QosTime(0, 0)
-    qos = Qos(QosHistory[_QOS["history"]], _QOS["depth"], QosReliability[_QOS["reliability"]],
-              QosDurability[_QOS["durability"]], zero, zero, QosLiveliness.AUTOMATIC, zero,
-              False)
-    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=parent))
-    try:
-        staged = tmp / out.name            # the storage file is named after the bag folder
-        names = [str(n) for n in names]
-        empty = np.zeros(0)
-        with Writer(staged, version=9, storage_plugin=plugin) as writer:
-            conn = writer.add_connection(topic, joint_state.__msgtype__, typestore=ts,
-                                         offered_qos_profiles=[qos])
-            for ns, row in zip(stamps_ns.tolist(), positions):
-                sec, nsec = _stamp(int(ns))
-                msg = joint_state(header=header(stamp=time(sec=sec, nanosec=nsec), frame_id=""),
-                                  name=names, position=row.copy(), velocity=empty,
-                                  effort=empty)
-                writer.write(conn, int(ns), ts.serialize_cdr(msg, joint_state.__msgtype__))
-        os.rename(staged, out)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return out
+    positions = np.asarray(positions, dtype=np.float64)
+    if positions.size and not np.isfinite(positions).all():
+        raise ValueError("positions hold non-finite numbers; nothing written")
+    return write_bag(out, stamps_ns, names, positions, topic=topic, storage=storage)
 
 
 def bvh_to_bag(clip_path, map_path, out, scene_path=None, storage: str = "mcap",
