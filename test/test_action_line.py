@@ -443,26 +443,27 @@ def test_dynamic_same_motion_at_30hz_and_1khz_ends_in_the_same_state():
 
 
 @pytest.mark.parametrize("t0", [0.0, 3.7])
-def test_dynamic_long_gap_is_clamped_to_max_gap(t0):
+def test_dynamic_long_gap_resets_to_the_quasi_static_equilibrium(t0):
     a, b = _dyn_scene(), _dyn_scene()
-    max_gap = a.options.max_gap
     a.update({"r": 0.0}, t=t0)
-    b.update({"r": 0.0}, t=t0)
-    ra = a.update({"r": 0.5}, t=t0 + 10.0)
-    rb = b.update({"r": 0.5}, t=t0 + max_gap)
-    assert a.data.steps == b.data.steps == round(max_gap / a.options.time_step)
-    np.testing.assert_allclose(ra["m"].nodes, rb["m"].nodes, atol=1e-12)
+    a.update({"r": 0.2}, t=t0 + 0.02)                # moving
+    ra = a.update({"r": 0.5}, t=t0 + 10.0)           # a pause: longer than max_gap
+    rb = b.update({"r": 0.5}, t=t0 + 10.0)           # a fresh scene, first posture there
+    assert ra.reset and rb.reset and a.data.steps == b.data.steps == 0
+    assert not a.data.v.any()
+    np.testing.assert_allclose(ra["m"].nodes, rb["m"].nodes, rtol=0, atol=1e-6)
     # and the clocks carry on in step
     ra = a.update({"r": 0.5}, t=t0 + 10.05)
-    rb = b.update({"r": 0.5}, t=t0 + max_gap + 0.05)
-    np.testing.assert_allclose(ra["m"].nodes, rb["m"].nodes, atol=1e-12)
+    rb = b.update({"r": 0.5}, t=t0 + 10.05)
+    assert ra.steps == rb.steps == round(0.05 / a.options.time_step)
+    np.testing.assert_allclose(ra["m"].nodes, rb["m"].nodes, rtol=0, atol=1e-6)
 
 
 def test_dynamic_time_going_backwards_resets():
     scene = _dyn_scene()
     for i in range(20):
         r = scene.update({"r": 0.02 * i}, t=0.01 * i)
-        assert not r.reset
+        assert not r.reset                              # the first at the rest posture
     r = scene.update({"r": 0.1}, t=0.05)
     assert r.reset
     assert np.isfinite(r["m"].nodes).all() and np.isfinite(scene.data.v).all()

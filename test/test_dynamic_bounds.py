@@ -140,18 +140,26 @@ def test_a_gap_of_exactly_the_cap_is_not_reported_clamped():
     assert r.steps == 1000 and not r.steps_clamped
 
 
-def test_max_gap_still_clamps_first():
+def test_a_gap_longer_than_max_gap_resets_to_the_quasi_static_equilibrium():
     s = scene()                                      # 2 ms steps, max_gap 0.1 s
     s.update({}, t=0.0)
+    s.update({"r": 0.1}, t=0.01)                    # moving: velocities not zero
     r = s.update({"r": 0.2}, t=30.0)
-    assert r.steps == 50 and not r.steps_clamped
-    r = s.update({"r": 0.2}, t=30.01)
-    assert r.steps == 5
+    assert r.steps == 0 and r.reset and not r.steps_clamped
+    assert not s.data.v.any()                        # at rest
+    q = Scene.from_yaml(yaml.safe_dump(DOC))
+    q.set_options(mode="quasi_static", tolerance=s.options.tolerance)
+    # the same equilibrium, to the solver's tolerance (this muscle's energy is convex:
+    # one minimum, reached from a different start)
+    np.testing.assert_allclose(r["m"].nodes, q.update({"r": 0.2})["m"].nodes, rtol=0, atol=1e-6)
+    r = s.update({"r": 0.2}, t=30.01)               # and the clock starts again at t
+    assert r.steps == 5 and not r.reset
 
 
 def test_a_clamped_gap_equals_a_gap_of_the_cap():
     """Clamping a gap to the cap runs exactly what a gap of the cap runs."""
-    a, b = scene(time_step=1e-4, max_steps=100), scene(time_step=1e-4, max_steps=100)
+    a, b = scene(time_step=1e-4, max_steps=100, max_gap=1.0), \
+        scene(time_step=1e-4, max_steps=100, max_gap=1.0)
     a.update({}, t=1.0)
     b.update({}, t=1.0)
     ra = a.update({"r": 0.4}, t=1.5)                 # 5000 steps asked, 100 run
@@ -226,23 +234,25 @@ import muscle_ros
 from muscle_ros.scene import bundled_scene_path
 
 worst = []
-_minimise = kernels.minimise
-def recording(*args):                   # the pure-Python kernels look minimise up here
-    x, it, r = _minimise(*args)
-    worst.append(float(r.max()) if len(r) else 0.0)
-    return x, it, r
-kernels.minimise = recording
+_minimise = kernels._minimise
+def recording(*args):                   # the pure-Python kernels look _minimise up here
+    it = _minimise(*args)               # one muscle's solve; args[31]: its residual
+    worst.append(float(args[31].max()) if len(args[31]) else 0.0)
+    return it
+kernels._minimise = recording
 
 names = ["shoulder_flexion", "shoulder_abduction", "shoulder_rotation", "elbow_flexion",
          "forearm_pronation"]
 postures = [[1.589, 2.783, 0.595, 0.511, 0.943], [1.021, 2.817, 1.222, 0.229, 0.588]]
 scene = muscle_ros.Scene.from_file(bundled_scene_path())
-scene.set_options(mode="dynamic")
+scene.set_options(mode="dynamic", max_iterations=2)   # few: some steps stop short
 out = []
 for i, q in enumerate(postures):         # a jump of 200 mm of wrist travel at 30 Hz
     worst.clear()
     r = scene.update(dict(zip(names, q)), t=i / 30.0, meshes=False)
-    out.append({"steps": list(worst), "converged": bool(r.converged), "residual": r.residual})
+    m = len(scene.muscle_names)         # one solve per muscle per internal step
+    steps = [max(worst[k:k + m]) for k in range(0, len(worst), m)]
+    out.append({"steps": steps, "converged": bool(r.converged), "residual": r.residual})
 print(json.dumps({"tolerance": scene.options.tolerance, "updates": out}))
 '''
 

@@ -548,14 +548,32 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
     (a step that would give it is refused)."""
     n = x0.shape[0]
     x = x0.copy()
-    g1, d1, o1 = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))
-    nd1, no1 = np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))
-    g2, d2, o2 = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))
-    nd2, no2 = np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))
-    dx = np.zeros((n, 3))
-    trial = np.empty((n, 3))
+    k = max(n - 1, 0)
     res = np.zeros(adr.shape[0])
-    scratch = np.empty(SCRATCH)
+    it = _minimise(x, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
+                   h, y, x_prev, u_prev, rot, centre, radii, shape, repel, strength, influence,
+                   scale, reach, minor, pair_field, pair_seg, node_scale, adr, tol, max_iter,
+                   reg0, res, np.empty((n, 3)), np.zeros((n, 3)), np.zeros((n, 3, 3)),
+                   np.zeros((k, 3, 3)), np.zeros((n, 3, 3)), np.zeros((k, 3, 3)),
+                   np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((k, 3, 3)),
+                   np.zeros((n, 3, 3)), np.zeros((k, 3, 3)), np.zeros((n, 3)), np.empty((n, 3)),
+                   np.empty((n, 6)), np.zeros((n, 3, 3)), np.empty((n, 3)), np.empty(SCRATCH))
+    return x, it, res
+
+
+@njit
+def _minimise(x, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
+              h, y, x_prev, u_prev,
+              rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
+              pair_field, pair_seg, node_scale, adr, tol, max_iter, reg0, res,
+              trial, g1, d1, o1, nd1, no1, g2, d2, o2, nd2, no2, dx, rhs, wl, wo, wy, scratch):
+    """:func:`minimise` in place: ``x`` (N,3) is the start and receives the result,
+    ``res`` (M,) the residuals; the work arrays (see :class:`Workspace`) are passed
+    in (g, d, o, nd, no: gradient and Hessian blocks, twice, for the line search's
+    trial; dx, rhs: the Newton step; wl, wo, wy: the Cholesky's), so that a solve
+    of one muscle allocates nothing. Returns the iterations."""
+    n = x.shape[0]
+    result = x
     energy, neg = _terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y,
                          x_prev, u_prev, rot, centre, radii, shape, repel, strength, influence,
                          scale, reach, minor, pair_field, pair_seg, g1, d1, o1, nd1, no1,
@@ -563,8 +581,7 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
     worst = _residual(g1, free, node_scale, adr, res)
     reg = reg0
     it = 0
-    rhs = np.empty((n, 3))
-    wl, wo, wy = np.empty((n, 6)), np.zeros((n, 3, 3)), np.empty((n, 3))
+    swapped = False
     while it < max_iter and worst > tol:
         it += 1
         for a in range(n):
@@ -619,6 +636,7 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
                 break
             continue
         x, trial = trial, x
+        swapped = not swapped
         g1, g2 = g2, g1
         d1, d2 = d2, d1
         o1, o2 = o2, o1
@@ -626,7 +644,11 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
         no1, no2 = no2, no1
         energy, neg = e_new, neg_new
         worst = _residual(g1, free, node_scale, adr, res)
-    return x, it, res
+    if swapped:                  # the last iterate is in the other buffer
+        for a in range(n):
+            for i in range(3):
+                result[a, i] = x[a, i]
+    return it
 
 
 @njit
@@ -744,18 +766,64 @@ def all_finite_within(a, bound):
     return True
 
 
+POSTURE_START, FROM_LAST, DYNAMIC_STEPS, WARM_START = 0, 1, 2, 3   # line_update start codes
+
+
+@njit
+def _solve_muscles(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
+                   h, y, x_prev, u_prev, rot, centre, radii, shape, repel, strength,
+                   influence, scale, reach, minor, pair_field, pair_seg_local, pair_adr,
+                   pair_num, node_scale, adr, num, tol, max_iter, reg0, x_out, res):
+    """:func:`minimise` muscle by muscle: no spring, damper or field couples two
+    muscles, so the scene's minimum is every muscle's, and a muscle that converges
+    stops costing iterations while another still needs them. Writes x_out (N,3) and
+    res (M,); returns the largest iteration count of a muscle."""
+    one = np.zeros(1, dtype=np.intp)
+    r = np.zeros(1)
+    n = x0.shape[0]
+    k = max(n - 1, 0)
+    trial, g1, g2 = np.empty((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+    d1, d2, nd1, nd2 = np.zeros((n, 3, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3, 3)), \
+        np.zeros((n, 3, 3))
+    o1, o2, no1, no2 = np.zeros((k, 3, 3)), np.zeros((k, 3, 3)), np.zeros((k, 3, 3)), \
+        np.zeros((k, 3, 3))
+    dx, rhs, wy, wl, wo = np.zeros((n, 3)), np.empty((n, 3)), np.empty((n, 3)), \
+        np.empty((n, 6)), np.zeros((n, 3, 3))
+    scratch = np.empty(SCRATCH)
+    for i in range(n):
+        for c in range(3):
+            x_out[i, c] = x0[i, c]
+    worst_it = 0
+    for m in range(adr.shape[0]):
+        a = adr[m]
+        b = a + num[m]
+        p0 = pair_adr[m]
+        p1 = p0 + pair_num[m]
+        it = _minimise(x_out[a:b], free[a:b], pred[a:b], seg_k[a:b - 1], seg_ell[a:b - 1],
+                       seg_delta[a:b - 1], seg_c[a:b - 1], mass[a:b], anchor[a:b], gravity, h,
+                       y[a:b], x_prev[a:b], u_prev[a:b - 1], rot, centre, radii, shape, repel,
+                       strength, influence, scale, reach, minor, pair_field[p0:p1],
+                       pair_seg_local[p0:p1], node_scale[a:b], one, tol, max_iter, reg0, r,
+                       trial[a:b], g1[a:b], d1[a:b], o1[a:b - 1], nd1[a:b], no1[a:b - 1],
+                       g2[a:b], d2[a:b], o2[a:b - 1], nd2[a:b], no2[a:b - 1], dx[a:b],
+                       rhs[a:b], wl[a:b], wo[a:b], wy[a:b], scratch)
+        res[m] = r[0]
+        worst_it = max(worst_it, it)
+    return worst_it
+
+
 @njit
 def line_update(
         # skeleton (J joints in topological order, B bones)
         j_origin, j_axis, j_kind, j_parent, j_child, j_src, j_mul, j_off, root,
         # predefined behaviours (P node-bone pairs)
-        pair_node, pair_bone, pair_weight, pair_local,
+        pair_node, pair_bone, pair_weight, pair_local, rest_local,
         # chain (N nodes, N-1 segments, M muscles)
         seg_k, seg_ell, seg_delta, seg_c, seg_real, rest_seg, mass, anchor, gravity,
-        node_scale, adr, num,
-        # fields (F fields, Q candidate field-segment pairs)
+        node_scale, adr, num, wraps,
+        # fields (F fields, Q candidate field-segment pairs, sorted by muscle)
         f_bone, f_local, radii, shape, repel, strength, influence, scale, reach, minor,
-        pair_field, pair_seg,
+        pair_field, pair_seg_local, pair_adr, pair_num,
         # the posture and the state it starts from
         q_input, x_prev, v_prev, pred_prev, dynamic,
         start, n_steps, h, tol, max_iter, reg0,
@@ -764,15 +832,28 @@ def line_update(
     """One posture of a whole scene: forward kinematics, carried nodes, field poses,
     the relaxation and the per-segment and per-muscle figures, in one call.
 
-    start : 0 quasi-static, warm start: the last equilibrium moved by the motion of
-    the predefined positions since ``pred_prev``; 1 quasi-static from ``x_prev`` (after a reset); 2 dynamic,
-    ``n_steps`` backward-Euler steps of ``h`` s with the predefined positions
-    interpolated linearly from ``pred_prev`` (0 steps: dynamic nodes stay put).
+    start (quasi-static, velocities out zero):
+      POSTURE_START (0): a start that depends on the posture only -- for a muscle a
+        field acts on (``wraps``), the relaxed rest line carried by the bones
+        (``rest_local`` (P,3): each pair's node of the relaxed rest line in the
+        pair's bone frame, blended like the predefined positions); for any other
+        muscle, whose energy is convex and so has one minimum whatever the start,
+        the last equilibrium moved by its predefined positions (fewer iterations,
+        same result);
+      FROM_LAST (1): from ``x_prev`` as it is (the rest relaxation at compile time);
+      WARM_START (3): every muscle from the last equilibrium moved by the motion of
+        the predefined positions since ``pred_prev`` (history dependent where a
+        muscle has several equilibria);
+    DYNAMIC_STEPS (2): ``n_steps`` backward-Euler steps of ``h`` s with the predefined
+      positions interpolated linearly from ``pred_prev`` (0 steps: dynamic nodes stay
+      put).
+    Every solve is per muscle (:func:`_solve_muscles`).
     Outputs (written): bones (B,4,4); x_out, v_out, pred_out (N,3); seg_len,
     elong (N-1,) (length over relaxed rest length); lengths (M,); res (M,) the
     residual per muscle (dynamic mode: the worst over the internal steps, so an
     unconverged step is never hidden by a converged last one).
-    Returns (iterations, ok): ok is False -- and the outputs meaningless -- when the
+    Returns (iterations, ok): iterations the largest of a muscle (summed over
+    internal steps); ok is False -- and the outputs meaningless -- when the
     posture puts a predefined node beyond MAX_COORDINATE or gives a non-finite
     number anywhere.
     """
@@ -796,7 +877,8 @@ def line_update(
     iterations = 0
     for k in range(res.shape[0]):
         res[k] = 0.0
-    if start == 2:
+    r = np.zeros(res.shape[0])
+    if start == DYNAMIC_STEPS:
         # dynamic: fixed internal steps; non-dynamic nodes follow their behaviour and
         # keep its velocity, so a node switched to dynamic carries on smoothly
         xp = x_prev.copy()
@@ -805,6 +887,8 @@ def line_update(
         p = np.empty((n, 3))
         y = np.empty((n, 3))
         u_prev = np.empty((max(n - 1, 0), 3))
+        x0 = np.empty((n, 3))
+        xs = np.empty((n, 3))
         for step in range(1, n_steps + 1):
             a = step / n_steps
             for i in range(n):
@@ -817,21 +901,20 @@ def line_update(
                 d2 = xp[sgm + 1, 2] - xp[sgm, 2]
                 ln = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2 + SEG_EPS * SEG_EPS)
                 u_prev[sgm, 0], u_prev[sgm, 1], u_prev[sgm, 2] = d0 / ln, d1 / ln, d2 / ln
-            x0 = np.empty((n, 3))
             for i in range(n):
                 for c in range(3):
                     x0[i, c] = y[i, c] if dynamic[i] else p[i, c]
-            xs, it, r = minimise(x0, dynamic, p, seg_k, seg_ell, seg_delta, seg_c, mass, anchor,
-                                 gravity, h, y, xp, u_prev, rot, centre, radii, shape, repel,
-                                 strength, influence, scale, reach, minor, pair_field,
-                                 pair_seg, node_scale, adr, tol, max_iter, reg0)
-            iterations += it
+            iterations += _solve_muscles(
+                x0, dynamic, p, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y,
+                xp, u_prev, rot, centre, radii, shape, repel, strength, influence, scale,
+                reach, minor, pair_field, pair_seg_local, pair_adr, pair_num, node_scale, adr,
+                num, tol, max_iter, reg0, xs, r)
             for i in range(n):
                 for c in range(3):
                     vp[i, c] = (xs[i, c] - xp[i, c]) / h if dynamic[i] \
                         else (p[i, c] - p_before[i, c]) / h
                     p_before[i, c] = p[i, c]
-            xp = xs
+            xp, xs = xs, xp
             for k in range(res.shape[0]):       # the worst over the internal steps
                 res[k] = max(res[k], r[k])
         for i in range(n):
@@ -840,27 +923,30 @@ def line_update(
                 v_out[i, c] = vp[i, c]
     else:
         x0 = np.empty((n, 3))
-        for i in range(n):
-            for c in range(3):
-                if not dynamic[i]:
-                    x0[i, c] = pred_out[i, c]
-                elif start == 0:
-                    x0[i, c] = x_prev[i, c] + (pred_out[i, c] - pred_prev[i, c])
-                else:
-                    x0[i, c] = x_prev[i, c]
+        if start == POSTURE_START:
+            carry_nodes(bones, pair_node, pair_bone, pair_weight, rest_local, x0)
+        for m in range(adr.shape[0]):
+            canonical = start == POSTURE_START and wraps[m]
+            for i in range(adr[m], adr[m] + num[m]):
+                for c in range(3):
+                    if not dynamic[i]:
+                        x0[i, c] = pred_out[i, c]
+                    elif canonical:
+                        pass                    # the carried rest line, written above
+                    elif start == FROM_LAST:
+                        x0[i, c] = x_prev[i, c]
+                    else:
+                        x0[i, c] = x_prev[i, c] + (pred_out[i, c] - pred_prev[i, c])
         empty = np.zeros((n, 3))
         empty_u = np.zeros((max(n - 1, 0), 3))
-        xs, iterations, r = minimise(x0, dynamic, pred_out, seg_k, seg_ell, seg_delta, seg_c,
-                                     mass, anchor, gravity, 0.0, empty, empty, empty_u, rot,
-                                     centre, radii, shape, repel, strength, influence, scale,
-                                     reach, minor, pair_field, pair_seg, node_scale, adr, tol,
-                                     max_iter, reg0)
+        iterations = _solve_muscles(
+            x0, dynamic, pred_out, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, 0.0,
+            empty, empty, empty_u, rot, centre, radii, shape, repel, strength, influence, scale,
+            reach, minor, pair_field, pair_seg_local, pair_adr, pair_num, node_scale, adr, num,
+            tol, max_iter, reg0, x_out, res)
         for i in range(n):
             for c in range(3):
-                x_out[i, c] = xs[i, c]
                 v_out[i, c] = 0.0
-        for k in range(res.shape[0]):
-            res[k] = r[k]
     # per-segment length and elongation, per-muscle length
     for sgm in range(n - 1):
         d0 = x_out[sgm + 1, 0] - x_out[sgm, 0]

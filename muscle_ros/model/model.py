@@ -20,6 +20,7 @@ from .errors import Problem, SceneError
 from .options import Options
 from .result import SceneArrays
 from .skeleton import Skeleton
+from .transforms import apply, invert
 
 REST_TOLERANCE = 1e-10      # the rest line is relaxed far below any run-time tolerance
 REST_ITERATIONS = 500
@@ -115,17 +116,20 @@ def select_muscles(spec, muscles):
                    fields=[f for f in fields if f.muscles is None or f.muscles])
 
 
-def _kernel_args(skeleton, lines, rest_segment_length):
+def _kernel_args(skeleton, lines, rest_segment_length, rest_local):
+    """rest_local (P, 3): the relaxed rest line, each (node, bone) pair's node in the
+    bone's frame -- what the posture-only start carries."""
     fs = lines.fields
     return (skeleton.joint_origin, skeleton.joint_axis, skeleton.joint_kind,
             skeleton.joint_parent, skeleton.joint_child, skeleton._src, skeleton._mul,
             skeleton._off, skeleton.root_index,
-            lines.pair_node, lines.pair_bone, lines.pair_weight, lines.pair_local,
+            lines.pair_node, lines.pair_bone, lines.pair_weight, lines.pair_local, rest_local,
             lines.seg_k, lines.seg_ell, lines.seg_delta, lines.seg_c, lines.seg_real,
             rest_segment_length, lines.mass, lines.anchor, lines.gravity, lines.node_scale,
-            lines.adr, lines.num,
+            lines.adr, lines.num, fs.pair_num > 0,
             fs.bone, fs.local, fs.radii, fs.shape, fs.repel, fs.strength, fs.influence,
-            fs.scale, fs.reach, fs.minor, fs.pair_field, fs.pair_seg)
+            fs.scale, fs.reach, fs.minor, fs.pair_field, fs.pair_seg_local, fs.pair_adr,
+            fs.pair_num)
 
 
 def run_line_kernel(model_args, n_nodes, n_bones, n_muscles, q, x_prev, v_prev,
@@ -174,11 +178,12 @@ def _compile_model(spec) -> Model:
                              spec.solver.gravity, spec.fields)
     n, m_count, b_count = lines.n_nodes, len(lines.adr), skeleton.n_bones
     # relax the rest posture from the authored line (elongations against 1 for now)
-    args = _kernel_args(skeleton, lines, np.ones(max(n - 1, 0)))
+    args = _kernel_args(skeleton, lines, np.ones(max(n - 1, 0)), lines.pair_local)
     pred0 = al.predicted_positions(lines, rest_bones)
     ok, it, _, x, _, _, _, lengths, res = run_line_kernel(
         args, n, b_count, m_count, skeleton.rest, pred0, np.zeros((n, 3)), pred0,
-        lines.dynamic0, 1, 0, 0.0, REST_TOLERANCE, REST_ITERATIONS, al.regularisation(lines))
+        lines.dynamic0, kernels.FROM_LAST, 0, 0.0, REST_TOLERANCE, REST_ITERATIONS,
+        al.regularisation(lines))
     if not ok:
         raise SceneError([Problem("", "the rest posture gives non-finite or absurd node "
                                   f"positions (beyond {kernels.MAX_COORDINATE:g} m): check the "
@@ -203,11 +208,12 @@ def _compile_model(spec) -> Model:
     lengthening = np.array([m.lengthening for m in spec.muscles], dtype=np.float64)
     vertex_range = (shortening[mm.vert_muscle], lengthening[mm.vert_muscle])
     rest_elong = np.where(lines.seg_real, seg / rest_seg, 1.0)
+    rest_local = apply(invert(rest_bones)[lines.pair_bone], x[lines.pair_node])
     rest = SceneArrays(x, rest_elong, lengths, np.zeros(m_count), rest_bones)
     _freeze(rest.residual)
     _freeze(*(getattr(frame_model, f) for f in frame_model.__dataclass_fields__),
             *(getattr(mesh_model, f) for f in mesh_model.__dataclass_fields__))
-    _freeze(x, pred0, seg, rest_seg, rest_elong, lengths, rest_bones, *vertex_range,
+    _freeze(x, pred0, seg, rest_seg, rest_elong, lengths, rest_bones, rest_local, *vertex_range,
             *layout.triangles, *(getattr(lines, f) for f in lines.__dataclass_fields__),
             *(getattr(lines.fields, f) for f in lines.fields.__dataclass_fields__))
     return Model(spec=spec, frame_id=spec.frame_id, skeleton=skeleton, lines=lines,
@@ -215,5 +221,5 @@ def _compile_model(spec) -> Model:
                  rest_segment_length=rest_seg, rest_length=lengths, rest_iterations=int(it),
                  rest_residual=float(res.max(initial=0.0)), rest=rest, layout=layout,
                  vertex_range=vertex_range, options=Options.from_solver(spec.solver),
-                 kernel_args=_kernel_args(skeleton, lines, rest_seg),
+                 kernel_args=_kernel_args(skeleton, lines, rest_seg, rest_local),
                  reg=al.regularisation(lines))

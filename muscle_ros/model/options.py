@@ -28,12 +28,17 @@ class Options:
     max_iterations : int       Newton iterations per solve (>= 1)
     time_step : float          s, internal step of the dynamic mode, within
                                :data:`TIME_STEP_RANGE` [1e-5, 0.1]
-    max_gap : float            s, longest time gap integrated (longer: clamped)
+    max_gap : float            s, longest time gap integrated (longer: a reset)
     max_steps : int            internal steps of one dynamic update, at most (1 ..
                                100000, default :data:`MAX_STEPS_PER_UPDATE` 1000)
     volume_rule : str          ``volume`` (1/sqrt e, default), ``paper`` (sqrt e) or ``exact``
     strain_colors : bool       per-vertex strain colours in the results
     joint_limits : str         ``clamp`` (default) or ``free``
+    warm_start : bool          quasi-static mode: start each solve of a muscle a field
+                               acts on from the last equilibrium (moved by the bones)
+                               instead of from the posture alone -- fewer iterations on
+                               smooth motion, but the result depends on the history
+                               where the muscle has several equilibria (default False)
 
     Policies:
 
@@ -43,6 +48,12 @@ class Options:
       ``UpdateResult.converged`` / ``.residual`` say which; a result that did not
       converge is still returned (and used), flagged. In dynamic mode the residual
       is the worst over the update's internal steps.
+    * A function of the posture: in quasi-static mode (``warm_start`` False) the
+      result of a posture does not depend on the postures before it -- each muscle
+      a field acts on starts from its relaxed rest line carried by the bones, every
+      other muscle has a convex energy and so a single equilibrium. In dynamic
+      mode time going backwards and a gap longer than ``max_gap`` reset the
+      dynamic state to that same quasi-static equilibrium, at rest.
     * Joint limits: with ``clamp`` a joint value outside the joint's
       ``[lower, upper]`` (rad, or m for a prismatic joint) is clamped to the
       nearest limit before the update, and the joint's name is listed in
@@ -53,12 +64,15 @@ class Options:
       refused in both cases (``UpdateResult.rejected_joints``).
     * Dynamic bounds: ``time_step`` must lie within [1e-5, 0.1] s. An update
       integrates the time since the last one in steps of ``time_step``; a gap
-      longer than ``max_gap`` is clamped to ``max_gap``, and a gap that would need
-      more than ``max_steps`` steps is clamped to ``max_steps`` steps -- the
-      internal clock is re-based to the new time, ``UpdateResult.steps_clamped``
-      is True, and ``UpdateResult.steps`` says how many steps ran. Time going
-      backwards resets the dynamic state (``UpdateResult.reset``); a missing or
-      non-finite time is one internal step after the last update.
+      that would need more than ``max_steps`` steps is clamped to ``max_steps``
+      steps -- the internal clock is re-based to the new time,
+      ``UpdateResult.steps_clamped`` is True, and ``UpdateResult.steps`` says how
+      many steps ran. Time going backwards, a gap longer than ``max_gap`` and a
+      first timed update at a posture other than the state's reset the dynamic
+      state to the posture's quasi-static equilibrium, at rest
+      (``UpdateResult.reset``, 0 steps); a first timed update at the state's own
+      posture starts the clock from the state as it is; a missing or non-finite
+      time is one internal step after the last update.
     """
 
     mode: str = "quasi_static"
@@ -70,6 +84,7 @@ class Options:
     strain_colors: bool = False
     joint_limits: str = "clamp"
     max_steps: int = MAX_STEPS_PER_UPDATE
+    warm_start: bool = False
 
     @classmethod
     def from_solver(cls, solver, **changes) -> "Options":
@@ -106,6 +121,8 @@ class Options:
         if self.joint_limits not in JOINT_LIMIT_POLICIES:
             raise ValueError(f"joint_limits must be one of {JOINT_LIMIT_POLICIES}, "
                              f"got {self.joint_limits!r}")
+        if not isinstance(self.warm_start, bool):
+            raise ValueError(f"warm_start must be true or false, got {self.warm_start!r}")
         if not isinstance(self.strain_colors, (bool,)):
             raise ValueError(f"strain_colors must be true or false, got {self.strain_colors!r}")
         return self

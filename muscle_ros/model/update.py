@@ -33,7 +33,9 @@ from .model import Model, run_line_kernel
 from .options import TIME_STEP_RANGE, Options
 from .result import MuscleViews, SceneArrays, UpdateResult
 
-QUASI_STATIC, FROM_LAST, DYNAMIC = 0, 1, 2       # kernels.line_update start codes
+# kernels.line_update start codes
+POSTURE_START, FROM_LAST, DYNAMIC, WARM_START = (kernels.POSTURE_START, kernels.FROM_LAST,
+                                                 kernels.DYNAMIC_STEPS, kernels.WARM_START)
 
 
 def _finite_time(t):
@@ -56,16 +58,21 @@ def _time_step(h) -> float:
     return lo if h < lo else hi                 # NaN: hi
 
 
-def _clock(data: Data, t, options: Options):
+def _clock(data: Data, q, t, options: Options):
     """Dynamic mode: (start code, internal steps, t0, h, steps, reset, steps clamped)
     for time ``t``.
 
     The clock counts ``steps`` internal steps of ``h`` s since ``t0``; an update
-    runs the steps between the last count and ``floor((t - t0) / h)``. A gap longer
-    than ``max_gap`` integrates ``max_gap`` only; one that needs more than
-    ``max_steps`` steps runs ``max_steps`` and re-bases the clock so that ``t`` is
-    on it. Every path is plain float arithmetic compared before any conversion to
-    an integer, so no time (huge, tiny, going backwards) raises.
+    runs the steps between the last count and ``floor((t - t0) / h)``. Time going
+    backwards, a gap longer than ``max_gap``, and a first timed update at a posture
+    other than the state's (``q`` (J,), the new joint values) reset the dynamic
+    state: the quasi-static equilibrium of the posture (POSTURE_START, the same
+    lines a quasi-static update gives), at rest, the clock started at ``t``; a
+    first timed update at the state's own posture starts the clock from the state
+    as it is (0 steps). A gap that needs more than ``max_steps`` steps runs
+    ``max_steps`` and re-bases the clock so that ``t`` is on it. Every path is
+    plain float arithmetic compared before any conversion to an integer, so no
+    time (huge, tiny, going backwards) raises.
     """
     h = _time_step(options.time_step)
     cap = options.max_steps
@@ -74,17 +81,13 @@ def _clock(data: Data, t, options: Options):
         t0, steps = data.t, 0
     if t is None:
         return DYNAMIC, 1, t0, h, steps + 1, False, False
-    if data.t is None or t0 is None:
-        return DYNAMIC, 0, t, h, 0, False, False
+    if data.t is None or t0 is None:            # the first timed update starts the clock:
+        if q.tobytes() == data.q.tobytes():     # from the state as it is (a release) ...
+            return DYNAMIC, 0, t, h, 0, False, False
+        return POSTURE_START, 0, t, h, 0, True, False   # ... or the posture's equilibrium
     gap = t - data.t
-    if gap < 0:                                 # time went backwards (bag loop): reset
-        return FROM_LAST, 0, t, h, 0, True, False
-    if gap > options.max_gap:                   # a pause or a jump: do not integrate it
-        t0 = t - options.max_gap - steps * h
-        n = options.max_gap / h + 1e-9          # the steps of max_gap (t0 may have lost
-        if n < cap + 1:                         # precision to a huge t: not from t - t0)
-            n = math.floor(n)
-            return DYNAMIC, n, t0, h, steps + n, False, False
+    if gap < 0 or gap > options.max_gap:        # a bag loop, a pause or a jump: reset
+        return POSTURE_START, 0, t, h, 0, True, False
     else:
         x = (t - t0) / h + 1e-9
         n = x - steps
@@ -126,9 +129,10 @@ def update(model: Model, data: Data, positions=None, t=None, options: Options | 
                        clamped_joints=clamped, recomputed=False)
     if quasi:
         start, n_steps, t0, h, steps, reset, steps_clamped = \
-            QUASI_STATIC, 0, data.t0, data.h, data.steps, False, False
+            WARM_START if opt.warm_start else POSTURE_START, 0, data.t0, data.h, data.steps, \
+            False, False
     else:
-        start, n_steps, t0, h, steps, reset, steps_clamped = _clock(data, t, opt)
+        start, n_steps, t0, h, steps, reset, steps_clamped = _clock(data, q, t, opt)
     v_prev = np.zeros_like(data.v) if reset else data.v
     lines = model.lines
     ok, iters, bones, x, v, pred, elong, lengths, res = run_line_kernel(
