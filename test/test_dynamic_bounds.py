@@ -236,8 +236,8 @@ from muscle_ros.scene import bundled_scene_path
 worst = []
 _minimise = kernels._minimise
 def recording(*args):                   # the pure-Python kernels look _minimise up here
-    it = _minimise(*args)               # one muscle's solve; args[31]: its residual
-    worst.append(float(args[31].max()) if len(args[31]) else 0.0)
+    it = _minimise(*args)               # one internal step; args[33]: the residuals
+    worst.append(float(args[33].max()) if len(args[33]) else 0.0)
     return it
 kernels._minimise = recording
 
@@ -250,9 +250,7 @@ out = []
 for i, q in enumerate(postures):         # a jump of 200 mm of wrist travel at 30 Hz
     worst.clear()
     r = scene.update(dict(zip(names, q)), t=i / 30.0, meshes=False)
-    m = len(scene.muscle_names)         # one solve per muscle per internal step
-    steps = [max(worst[k:k + m]) for k in range(0, len(worst), m)]
-    out.append({"steps": steps, "converged": bool(r.converged), "residual": r.residual})
+    out.append({"steps": list(worst), "converged": bool(r.converged), "residual": r.residual})
 print(json.dumps({"tolerance": scene.options.tolerance, "updates": out}))
 '''
 

@@ -63,11 +63,8 @@ class FieldSet:
     scale : (F,) float       s: distance per unit of scaled radius (m)
     reach : (F,) float       bounding-sphere radius (m)
     minor : (F, 3) float     push direction (local frame) for a node at the centre
-    pair_field, pair_seg : (P,) int   candidate pairs; segment s joins nodes s and s+1;
-                             sorted by muscle (in field order within a muscle)
-    pair_seg_local : (P,) int         the pair's segment within its muscle (s - adr[m])
-    pair_adr, pair_num : (M,) int     each muscle's range of pairs, so a solve of one
-                                      muscle sees only its own (:func:`.kernels.line_update`)
+    pair_field, pair_seg : (P,) int   candidate pairs; segment s joins nodes s and s+1
+    pair_num : (M,) int      candidate pairs per muscle (0: no field acts on it)
     """
 
     names: list
@@ -83,8 +80,6 @@ class FieldSet:
     minor: np.ndarray
     pair_field: np.ndarray
     pair_seg: np.ndarray
-    pair_seg_local: np.ndarray
-    pair_adr: np.ndarray
     pair_num: np.ndarray
 
     @property
@@ -125,23 +120,13 @@ def compile_fields(specs, bone_index, bone_rest, muscle_segments) -> FieldSet:
         ps.append(np.asarray(segs, dtype=np.intp))
     pair_field = np.concatenate(pf) if pf else np.zeros(0, np.intp)
     pair_seg = np.concatenate(ps) if ps else np.zeros(0, np.intp)
-    # each muscle's pairs together, so that a muscle is solved with its own pairs only
-    m_count = len(muscle_segments)
-    first = np.array([segs[0] if len(segs) else 0 for segs in muscle_segments.values()],
-                     dtype=np.intp)
+    # how many pairs each muscle has: a muscle with none has a convex energy
     seg_muscle = np.full(int(all_segs.max(initial=-1)) + 1, -1, dtype=np.intp)
     for m, segs in enumerate(muscle_segments.values()):
         seg_muscle[np.asarray(segs, dtype=np.intp)] = m
-    pair_muscle = seg_muscle[pair_seg]
-    order = np.argsort(pair_muscle, kind="stable")
-    pair_field, pair_seg, pair_muscle = pair_field[order], pair_seg[order], pair_muscle[order]
-    pair_num = np.bincount(pair_muscle, minlength=m_count).astype(np.intp)
-    pair_adr = np.concatenate([[0], np.cumsum(pair_num)[:-1]]).astype(np.intp) \
-        if m_count else np.zeros(0, np.intp)
-    pair_seg_local = (pair_seg - first[pair_muscle]).astype(np.intp)
+    pair_num = np.bincount(seg_muscle[pair_seg], minlength=len(muscle_segments)).astype(np.intp)
     return FieldSet([s.name for s in specs], bone, local, radii, shape, repel, strength,
-                    influence, scale, reach, minor, pair_field, pair_seg, pair_seg_local,
-                    pair_adr, pair_num)
+                    influence, scale, reach, minor, pair_field, pair_seg, pair_num)
 
 
 def pose_fields(fields: FieldSet, bone_T: np.ndarray):

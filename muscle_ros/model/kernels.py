@@ -117,10 +117,12 @@ def terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
     """Energy of all lines at x; fills grad (N,3), diag (N,3,3), off (N-1,3,3) and the
     fields' negative curvature ndiag/noff. h > 0 adds backward-Euler inertia and
     dampers. Returns (energy, has_negative_curvature)."""
+    n = x.shape[0]
     return _terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y,
                   x_prev, u_prev, rot, centre, radii, shape, repel, strength, influence,
                   scale, reach, minor, pair_field, pair_seg, grad, diag, off, ndiag, noff,
-                  np.empty(SCRATCH))
+                  np.empty(SCRATCH), np.zeros(n, dtype=np.intp), np.ones(1, dtype=np.bool_),
+                  np.zeros(1))
 
 
 @njit
@@ -128,21 +130,39 @@ def _terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
           h, y, x_prev, u_prev,
           rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
           pair_field, pair_seg,
-          grad, diag, off, ndiag, noff, scratch):
-    """Energy of all lines at x; fills grad (N,3), diag (N,3,3), off (N-1,3,3) and the
-    fields' negative curvature ndiag/noff. h > 0 adds backward-Euler inertia and
-    dampers. Returns (energy, has_negative_curvature)."""
+          grad, diag, off, ndiag, noff, scratch, node_muscle, active, e_muscle):
+    """Energy of the ``active`` (M,) muscles' lines at x (``node_muscle`` (N,): each
+    node's muscle); fills grad (N,3), diag (N,3,3), off (N-1,3,3) and the fields'
+    negative curvature ndiag/noff (zero on inactive muscles' nodes) and each active
+    muscle's energy ``e_muscle`` (M,). h > 0 adds backward-Euler inertia and
+    dampers. Returns (energy of the active muscles, has_negative_curvature)."""
     n = x.shape[0]
-    grad[:] = 0.0
-    diag[:] = 0.0
-    off[:] = 0.0
-    energy = 0.0
+    fields_on = pair_seg.shape[0] > 0
+    for a in range(n):           # only the active muscles' rows: the others keep theirs
+        if active[node_muscle[a]]:
+            for i in range(3):
+                grad[a, i] = 0.0
+                for j in range(3):
+                    diag[a, i, j] = 0.0
+                    if fields_on:
+                        ndiag[a, i, j] = 0.0
+                    if a < n - 1:
+                        off[a, i, j] = 0.0
+                        if fields_on:
+                            noff[a, i, j] = 0.0
+    for mu in range(e_muscle.shape[0]):
+        if active[mu]:
+            e_muscle[mu] = 0.0
     hs = scratch[54:63].reshape((3, 3))
     for s in range(n - 1):
         k = seg_k[s]
         c = seg_c[s] if h > 0.0 else 0.0
         if k == 0.0 and c == 0.0:
             continue
+        mu = node_muscle[s]
+        if not active[mu]:
+            continue
+        energy = 0.0
         dx0 = x[s + 1, 0] - x[s, 0]
         dx1 = x[s + 1, 1] - x[s, 1]
         dx2 = x[s + 1, 2] - x[s, 2]
@@ -178,8 +198,13 @@ def _terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
                 diag[s, i, j] += hs[i, j]
                 diag[s + 1, i, j] += hs[i, j]
                 off[s, i, j] -= hs[i, j]
+        e_muscle[mu] += energy
     gravity_on = gravity[0] != 0.0 or gravity[1] != 0.0 or gravity[2] != 0.0
     for a in range(n):
+        mu = node_muscle[a]
+        if not active[mu]:
+            continue
+        energy = 0.0
         if gravity_on:
             m = mass[a]
             energy -= m * (x[a, 0] * gravity[0] + x[a, 1] * gravity[1] + x[a, 2] * gravity[2])
@@ -199,17 +224,21 @@ def _terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
                 energy += 0.5 * w * d * d
                 grad[a, i] += w * d
                 diag[a, i, i] += w
+        e_muscle[mu] += energy
     has_neg = False
-    if pair_seg.shape[0] > 0:
-        ndiag[:] = 0.0
-        noff[:] = 0.0
-        energy += _fields(x, rot, centre, radii, shape, repel, strength, influence, scale,
-                          reach, minor, pair_field, pair_seg, grad, diag, off, ndiag, noff,
-                          scratch)
+    if fields_on:
+        _fields(x, rot, centre, radii, shape, repel, strength, influence, scale,
+                reach, minor, pair_field, pair_seg, grad, diag, off, ndiag, noff,
+                scratch, node_muscle, active, e_muscle)
         for a in range(ndiag.shape[0]):
-            if ndiag[a, 0, 0] != 0.0 or ndiag[a, 1, 1] != 0.0 or ndiag[a, 2, 2] != 0.0:
+            if active[node_muscle[a]] and (ndiag[a, 0, 0] != 0.0 or ndiag[a, 1, 1] != 0.0
+                                           or ndiag[a, 2, 2] != 0.0):
                 has_neg = True
                 break
+    energy = 0.0
+    for mu in range(e_muscle.shape[0]):
+        if active[mu]:
+            energy += e_muscle[mu]
     return energy, has_neg
 
 
@@ -246,8 +275,10 @@ def _centre_direction(minor, s0, s1, s2, inv, capsule, out):
 
 @njit
 def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
-            pair_field, pair_seg, grad, diag, off, ndiag, noff, scratch):
-    energy = 0.0
+            pair_field, pair_seg, grad, diag, off, ndiag, noff, scratch, node_muscle, active,
+            e_muscle):
+    """The fields' energy, added to the active muscles' ``e_muscle``, and their
+    gradient and Hessian blocks (see :func:`_terms`)."""
     # small work vectors as views of one scratch array: no allocation per call
     pa, pb, q, inv = scratch[0:3], scratch[3:6], scratch[6:9], scratch[9:12]
     mn, sl, dqs = scratch[12:15], scratch[15:18], scratch[18:21]
@@ -258,6 +289,9 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
     for p in range(pair_seg.shape[0]):
         f = pair_field[p]
         s = pair_seg[p]
+        mu = node_muscle[s]
+        if not active[mu]:
+            continue
         # bounding-sphere test, world frame
         ab2 = 0.0
         cab = 0.0
@@ -331,7 +365,7 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
             alpha = dE / rho
         if e == 0.0 and dE == 0.0 and gamma == 0.0 and alpha == 0.0:
             continue
-        energy += e
+        e_muscle[mu] += e
         gamma = max(gamma, 0.0)
         # m = R diag(inv); mn = m n; mm = m m^T
         for i in range(3):
@@ -404,7 +438,6 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
                         ndiag[s, i, j] += c * wva[i] * wva[j]
                         ndiag[s + 1, i, j] += c * wvb[i] * wvb[j]
                         noff[s, i, j] += c * wva[i] * wvb[j]
-    return energy
 
 
 @njit
@@ -414,14 +447,17 @@ def block_tridiagonal_solve(diag, off, rhs, free, reg, out):
     diag (N,3,3), off (N-1,3,3) the upper blocks A[i, i+1], rhs (N,3). ``reg`` is
     added to the diagonal of free nodes. Returns False if not positive definite."""
     n = diag.shape[0]
-    return _block_solve(diag, off, diag, off, 0.0, rhs, free, reg, out, np.empty((n, 6)),
+    return _block_solve(diag, off, diag, off, 0.0, rhs, free, np.full(1, reg),
+                        np.zeros(n, dtype=np.intp), 0.0, out, np.empty((n, 6)),
                         np.empty((n, 3, 3)), np.empty((n, 3)))
 
 
 @njit
-def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, out, Ld, Lo, yv):
-    """Block Cholesky of ``(diag + wneg ndiag, off + wneg noff)`` (+ ``reg`` on free
-    nodes' diagonal) and the solve, with its work arrays passed in (no allocation):
+def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, node_muscle, shift, out, Ld,
+                 Lo, yv):
+    """Block Cholesky of ``(diag + wneg ndiag, off + wneg noff)`` (+ the node's
+    muscle's ``reg[node_muscle]`` (M,) and ``shift`` on free nodes' diagonal) and the
+    solve, with its work arrays passed in (no allocation):
     Ld (N,6) the lower triangles (l00 l10 l11 l20 l21 l22), Lo (N,3,3) the
     sub-diagonal blocks L[i,i-1], yv (N,3). Rows of fixed nodes are the identity."""
     n = diag.shape[0]
@@ -431,12 +467,13 @@ def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, out, Ld, Lo, yv):
                 1.0, 0.0, 1.0, 0.0, 0.0, 1.0
             Lo[i, :, :] = 0.0
             continue
-        s00 = diag[i, 0, 0] + wneg * ndiag[i, 0, 0] + reg
+        ri = reg[node_muscle[i]] + shift
+        s00 = diag[i, 0, 0] + wneg * ndiag[i, 0, 0] + ri
         s10 = diag[i, 1, 0] + wneg * ndiag[i, 1, 0]
-        s11 = diag[i, 1, 1] + wneg * ndiag[i, 1, 1] + reg
+        s11 = diag[i, 1, 1] + wneg * ndiag[i, 1, 1] + ri
         s20 = diag[i, 2, 0] + wneg * ndiag[i, 2, 0]
         s21 = diag[i, 2, 1] + wneg * ndiag[i, 2, 1]
-        s22 = diag[i, 2, 2] + wneg * ndiag[i, 2, 2] + reg
+        s22 = diag[i, 2, 2] + wneg * ndiag[i, 2, 2] + ri
         if i > 0 and free[i - 1]:
             # L[i,i-1] = A[i,i-1] L[i-1,i-1]^-T, with A[i,i-1] = off[i-1]^T
             p00, p10, p11, p20, p21, p22 = Ld[i - 1, 0], Ld[i - 1, 1], Ld[i - 1, 2], \
@@ -511,21 +548,19 @@ def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, out, Ld, Lo, yv):
 
 
 @njit
-def _residual(grad, free, node_scale, adr, res):
-    m = adr.shape[0]
-    n = grad.shape[0]
-    worst = 0.0
-    for k in range(m):
-        stop = adr[k + 1] if k + 1 < m else n
+def _residual(grad, free, node_scale, adr, num, active, res):
+    """res[m] (M,): the largest net force over pretension on a free node of each
+    ``active`` muscle (the others keep theirs)."""
+    for k in range(adr.shape[0]):
+        if not active[k]:
+            continue
         r = 0.0
-        for a in range(adr[k], stop):
+        for a in range(adr[k], adr[k] + num[k]):
             if free[a]:
                 g = math.sqrt(grad[a, 0] ** 2 + grad[a, 1] ** 2 + grad[a, 2] ** 2) / node_scale[a]
                 if g > r:
                     r = g
         res[k] = r
-        worst = max(worst, r)
-    return worst
 
 
 @njit
@@ -533,122 +568,191 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
              h, y, x_prev, u_prev,
              rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
              pair_field, pair_seg, node_scale, adr, tol, max_iter, reg0):
-    """Newton minimisation of the line energy over the ``free`` nodes, with a
-    backtracking (Armijo) line search on the total energy.
+    """Newton minimisation of the line energy over the ``free`` nodes, muscle by
+    muscle, with a backtracking (Armijo) line search on each muscle's energy.
 
     x0 (N,3) start, fixed nodes already in place; ``h > 0`` adds the backward-Euler
     inertia ``y = x_n + h v_n`` and the dampers along ``u_prev``. Each step solves
     the exact Hessian if it is positive definite, else the smallest shift of a few
     fractions of its largest negative curvature that makes it so, else the projected
-    (PSD) Hessian; a refused step raises the regularisation ``reg0`` tenfold.
-    Stops when the largest net force on a free node over its muscle's pretension
-    is at most ``tol``, or after ``max_iter`` steps.
+    (PSD) Hessian; a refused step raises the muscle's regularisation (from ``reg0``)
+    tenfold. A muscle stops when the largest net force on one of its free nodes over
+    its pretension is at most ``tol``, or after ``max_iter`` steps.
 
-    Returns (x (N,3), iterations, residual per muscle (M,)); never non-finite x
-    (a step that would give it is refused)."""
+    Returns (x (N,3), iterations (the most of a muscle), residual per muscle (M,));
+    never non-finite x (a step that would give it is refused)."""
     n = x0.shape[0]
+    m_count = adr.shape[0]
+    num = np.empty(m_count, dtype=np.intp)
+    node_muscle = np.empty(n, dtype=np.intp)
+    for k in range(m_count):
+        stop = adr[k + 1] if k + 1 < m_count else n
+        num[k] = stop - adr[k]
+        for a in range(adr[k], stop):
+            node_muscle[a] = k
     x = x0.copy()
-    k = max(n - 1, 0)
-    res = np.zeros(adr.shape[0])
+    res = np.zeros(m_count)
     it = _minimise(x, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
                    h, y, x_prev, u_prev, rot, centre, radii, shape, repel, strength, influence,
-                   scale, reach, minor, pair_field, pair_seg, node_scale, adr, tol, max_iter,
-                   reg0, res, np.empty((n, 3)), np.zeros((n, 3)), np.zeros((n, 3, 3)),
-                   np.zeros((k, 3, 3)), np.zeros((n, 3, 3)), np.zeros((k, 3, 3)),
-                   np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((k, 3, 3)),
-                   np.zeros((n, 3, 3)), np.zeros((k, 3, 3)), np.zeros((n, 3)), np.empty((n, 3)),
-                   np.empty((n, 6)), np.zeros((n, 3, 3)), np.empty((n, 3)), np.empty(SCRATCH))
+                   scale, reach, minor, pair_field, pair_seg, node_scale, adr, num, node_muscle,
+                   tol, max_iter, reg0, res, *_workspace(n, m_count))
     return x, it, res
+
+
+@njit
+def _workspace(n, m_count):
+    """The work arrays of :func:`_minimise` for n nodes and m_count muscles, in its
+    argument order: per muscle active, searching (bool), e1, e2, slope, alpha, reg;
+    per node free_eff; trial (N,3); g1 (N,3), d1 (N,3,3), o1 (N-1,3,3), nd1, no1 and
+    the same for the line search's trial (2); dx, rhs (N,3); the Cholesky's wl
+    (N,6), wo (N,3,3), wy (N,3); scratch (SCRATCH,)."""
+    k = max(n - 1, 0)
+    return (np.zeros(m_count, dtype=np.bool_), np.zeros(m_count, dtype=np.bool_),
+            np.zeros(m_count), np.zeros(m_count), np.zeros(m_count), np.zeros(m_count),
+            np.zeros(m_count), np.zeros(n, dtype=np.bool_), np.zeros((n, 3)),
+            np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((k, 3, 3)), np.zeros((n, 3, 3)),
+            np.zeros((k, 3, 3)),
+            np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((k, 3, 3)), np.zeros((n, 3, 3)),
+            np.zeros((k, 3, 3)),
+            np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 6)), np.zeros((n, 3, 3)),
+            np.zeros((n, 3)), np.zeros(SCRATCH))
 
 
 @njit
 def _minimise(x, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
               h, y, x_prev, u_prev,
               rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
-              pair_field, pair_seg, node_scale, adr, tol, max_iter, reg0, res,
-              trial, g1, d1, o1, nd1, no1, g2, d2, o2, nd2, no2, dx, rhs, wl, wo, wy, scratch):
+              pair_field, pair_seg, node_scale, adr, num, node_muscle, tol, max_iter, reg0,
+              res, active, searching, e1, e2, slope, alpha, reg, free_eff, trial,
+              g1, d1, o1, nd1, no1, g2, d2, o2, nd2, no2, dx, rhs, wl, wo, wy, scratch):
     """:func:`minimise` in place: ``x`` (N,3) is the start and receives the result,
-    ``res`` (M,) the residuals; the work arrays (see :class:`Workspace`) are passed
-    in (g, d, o, nd, no: gradient and Hessian blocks, twice, for the line search's
-    trial; dx, rhs: the Newton step; wl, wo, wy: the Cholesky's), so that a solve
-    of one muscle allocates nothing. Returns the iterations."""
+    ``res`` (M,) the residuals; the work arrays after it as :func:`_workspace`
+    gives them (nothing is allocated here).
+
+    The muscles share nothing, so each is a minimisation of its own, but all are
+    stepped together: one energy evaluation and one block solve per Newton step for
+    the whole scene, over the muscles still above the tolerance (``active``); a
+    muscle that has converged is held fixed and costs nothing more. Each muscle has
+    its own line search (its own step fraction) and regularisation, so its path is
+    that of a solve of that muscle alone. Returns the iterations of the muscle that
+    needed the most."""
     n = x.shape[0]
-    result = x
-    energy, neg = _terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y,
-                         x_prev, u_prev, rot, centre, radii, shape, repel, strength, influence,
-                         scale, reach, minor, pair_field, pair_seg, g1, d1, o1, nd1, no1,
-                         scratch)
-    worst = _residual(g1, free, node_scale, adr, res)
-    reg = reg0
+    m_count = adr.shape[0]
+    for k in range(m_count):
+        active[k] = True
+        reg[k] = reg0
+    _terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y, x_prev,
+           u_prev, rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
+           pair_field, pair_seg, g1, d1, o1, nd1, no1, scratch, node_muscle, active, e1)
+    _residual(g1, free, node_scale, adr, num, active, res)
+    n_active = 0
+    for k in range(m_count):
+        active[k] = res[k] > tol
+        n_active += active[k]
     it = 0
-    swapped = False
-    while it < max_iter and worst > tol:
+    while it < max_iter and n_active > 0:
         it += 1
+        neg = False
+        nu = 0.0
         for a in range(n):
-            for i in range(3):
-                rhs[a, i] = -g1[a, i]
+            free_eff[a] = free[a] and active[node_muscle[a]]
+            if free_eff[a]:
+                for i in range(3):
+                    rhs[a, i] = -g1[a, i]
+                    if nd1[a, i, i] < 0.0:
+                        neg = True
+                        nu = max(nu, -nd1[a, i, i])
+            else:
+                for i in range(3):
+                    rhs[a, i] = 0.0
         ok = False
         if neg:
             # the exact Hessian if it is definite; else the smallest of a few shifts
             # (fractions of the largest negative curvature) that makes it so -- keeps
             # most of the curvature where a single node's lateral instability would
             # otherwise throw all of it away
-            nu = 0.0
-            for a in range(n):
-                for i in range(3):
-                    nu = max(nu, -nd1[a, i, i])
             for share in SHIFTS:
-                ok = _block_solve(d1, o1, nd1, no1, 1.0, rhs, free, reg + share * nu, dx,
-                                  wl, wo, wy)
+                ok = _block_solve(d1, o1, nd1, no1, 1.0, rhs, free_eff, reg, node_muscle,
+                                  share * nu, dx, wl, wo, wy)
                 if ok:
                     break
         if not ok:
-            ok = _block_solve(d1, o1, nd1, no1, 0.0, rhs, free, reg, dx, wl, wo, wy)
+            ok = _block_solve(d1, o1, nd1, no1, 0.0, rhs, free_eff, reg, node_muscle, 0.0, dx,
+                              wl, wo, wy)
         if not ok:
-            reg *= REG_GROWTH
-            if reg > REG_MAX:
-                break
+            # which muscle's block failed is not known: all active ones regularise more
+            n_active = _regularise_more(active, searching, reg, m_count, False)
             continue
-        slope = 0.0
+        for k in range(m_count):
+            slope[k] = 0.0
+            alpha[k] = 1.0
+            searching[k] = active[k]
         for a in range(n):
-            for i in range(3):
-                slope += g1[a, i] * dx[a, i]
-        alpha = 1.0
-        accepted = False
-        e_new = 0.0
-        neg_new = False
+            k = node_muscle[a]
+            if active[k]:
+                slope[k] += g1[a, 0] * dx[a, 0] + g1[a, 1] * dx[a, 1] + g1[a, 2] * dx[a, 2]
         for _ in range(LINE_SEARCH_STEPS):
             for a in range(n):
-                for i in range(3):
-                    trial[a, i] = x[a, i] + alpha * dx[a, i]
-            e_new, neg_new = _terms(trial, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor,
-                                    gravity, h, y, x_prev, u_prev, rot, centre, radii, shape,
-                                    repel, strength, influence, scale, reach, minor,
-                                    pair_field, pair_seg, g2, d2, o2, nd2, no2, scratch)
-            if math.isfinite(e_new) and e_new <= energy + ARMIJO * alpha * slope \
-                    + 1e-12 * abs(energy):
-                accepted = True
+                if searching[node_muscle[a]]:
+                    al = alpha[node_muscle[a]]
+                    for i in range(3):
+                        trial[a, i] = x[a, i] + al * dx[a, i]
+            _terms(trial, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y,
+                   x_prev, u_prev, rot, centre, radii, shape, repel, strength, influence,
+                   scale, reach, minor, pair_field, pair_seg, g2, d2, o2, nd2, no2, scratch,
+                   node_muscle, searching, e2)
+            left = 0
+            for k in range(m_count):
+                if not searching[k]:
+                    continue
+                if math.isfinite(e2[k]) and e2[k] <= e1[k] + ARMIJO * alpha[k] * slope[k] \
+                        + 1e-12 * abs(e1[k]):
+                    searching[k] = False          # accepted: take the trial
+                    _accept(k, adr, num, x, trial, g1, g2, d1, d2, o1, o2, nd1, nd2, no1, no2)
+                    e1[k] = e2[k]
+                else:
+                    alpha[k] *= 0.5
+                    left += 1
+            if left == 0:
                 break
-            alpha *= 0.5
-        if not accepted:
-            reg *= REG_GROWTH
-            if reg > REG_MAX:
-                break
-            continue
-        x, trial = trial, x
-        swapped = not swapped
-        g1, g2 = g2, g1
-        d1, d2 = d2, d1
-        o1, o2 = o2, o1
-        nd1, nd2 = nd2, nd1
-        no1, no2 = no2, no1
-        energy, neg = e_new, neg_new
-        worst = _residual(g1, free, node_scale, adr, res)
-    if swapped:                  # the last iterate is in the other buffer
-        for a in range(n):
-            for i in range(3):
-                result[a, i] = x[a, i]
+        _residual(g1, free, node_scale, adr, num, active, res)
+        for k in range(m_count):
+            if active[k] and res[k] <= tol:
+                active[k] = False
+        # a muscle whose step was refused regularises more and tries again
+        n_active = _regularise_more(active, searching, reg, m_count, True)
     return it
+
+
+@njit
+def _regularise_more(active, refused, reg, m_count, only_refused):
+    """Raise the regularisation of the active muscles (``only_refused``: of those
+    whose step was refused) tenfold; a muscle past REG_MAX stops (its residual
+    says how far it got). Returns the number of muscles still active."""
+    n_active = 0
+    for k in range(m_count):
+        if active[k] and (refused[k] or not only_refused):
+            reg[k] *= REG_GROWTH
+            if reg[k] > REG_MAX:
+                active[k] = False
+        n_active += active[k]
+    return n_active
+
+
+@njit
+def _accept(k, adr, num, x, trial, g1, g2, d1, d2, o1, o2, nd1, nd2, no1, no2):
+    """Muscle k takes its trial: positions, gradient and Hessian blocks (2 -> 1)."""
+    a0, a1 = adr[k], adr[k] + num[k]
+    for a in range(a0, a1):
+        for i in range(3):
+            x[a, i] = trial[a, i]
+            g1[a, i] = g2[a, i]
+            for j in range(3):
+                d1[a, i, j] = d2[a, i, j]
+                nd1[a, i, j] = nd2[a, i, j]
+                if a < a1 - 1:
+                    o1[a, i, j] = o2[a, i, j]
+                    no1[a, i, j] = no2[a, i, j]
 
 
 @njit
@@ -770,49 +874,6 @@ POSTURE_START, FROM_LAST, DYNAMIC_STEPS, WARM_START = 0, 1, 2, 3   # line_update
 
 
 @njit
-def _solve_muscles(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
-                   h, y, x_prev, u_prev, rot, centre, radii, shape, repel, strength,
-                   influence, scale, reach, minor, pair_field, pair_seg_local, pair_adr,
-                   pair_num, node_scale, adr, num, tol, max_iter, reg0, x_out, res):
-    """:func:`minimise` muscle by muscle: no spring, damper or field couples two
-    muscles, so the scene's minimum is every muscle's, and a muscle that converges
-    stops costing iterations while another still needs them. Writes x_out (N,3) and
-    res (M,); returns the largest iteration count of a muscle."""
-    one = np.zeros(1, dtype=np.intp)
-    r = np.zeros(1)
-    n = x0.shape[0]
-    k = max(n - 1, 0)
-    trial, g1, g2 = np.empty((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
-    d1, d2, nd1, nd2 = np.zeros((n, 3, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3, 3)), \
-        np.zeros((n, 3, 3))
-    o1, o2, no1, no2 = np.zeros((k, 3, 3)), np.zeros((k, 3, 3)), np.zeros((k, 3, 3)), \
-        np.zeros((k, 3, 3))
-    dx, rhs, wy, wl, wo = np.zeros((n, 3)), np.empty((n, 3)), np.empty((n, 3)), \
-        np.empty((n, 6)), np.zeros((n, 3, 3))
-    scratch = np.empty(SCRATCH)
-    for i in range(n):
-        for c in range(3):
-            x_out[i, c] = x0[i, c]
-    worst_it = 0
-    for m in range(adr.shape[0]):
-        a = adr[m]
-        b = a + num[m]
-        p0 = pair_adr[m]
-        p1 = p0 + pair_num[m]
-        it = _minimise(x_out[a:b], free[a:b], pred[a:b], seg_k[a:b - 1], seg_ell[a:b - 1],
-                       seg_delta[a:b - 1], seg_c[a:b - 1], mass[a:b], anchor[a:b], gravity, h,
-                       y[a:b], x_prev[a:b], u_prev[a:b - 1], rot, centre, radii, shape, repel,
-                       strength, influence, scale, reach, minor, pair_field[p0:p1],
-                       pair_seg_local[p0:p1], node_scale[a:b], one, tol, max_iter, reg0, r,
-                       trial[a:b], g1[a:b], d1[a:b], o1[a:b - 1], nd1[a:b], no1[a:b - 1],
-                       g2[a:b], d2[a:b], o2[a:b - 1], nd2[a:b], no2[a:b - 1], dx[a:b],
-                       rhs[a:b], wl[a:b], wo[a:b], wy[a:b], scratch)
-        res[m] = r[0]
-        worst_it = max(worst_it, it)
-    return worst_it
-
-
-@njit
 def line_update(
         # skeleton (J joints in topological order, B bones)
         j_origin, j_axis, j_kind, j_parent, j_child, j_src, j_mul, j_off, root,
@@ -820,10 +881,10 @@ def line_update(
         pair_node, pair_bone, pair_weight, pair_local, rest_local,
         # chain (N nodes, N-1 segments, M muscles)
         seg_k, seg_ell, seg_delta, seg_c, seg_real, rest_seg, mass, anchor, gravity,
-        node_scale, adr, num, wraps,
-        # fields (F fields, Q candidate field-segment pairs, sorted by muscle)
+        node_scale, adr, num, node_muscle, wraps,
+        # fields (F fields, Q candidate field-segment pairs)
         f_bone, f_local, radii, shape, repel, strength, influence, scale, reach, minor,
-        pair_field, pair_seg_local, pair_adr, pair_num,
+        pair_field, pair_seg,
         # the posture and the state it starts from
         q_input, x_prev, v_prev, pred_prev, dynamic,
         start, n_steps, h, tol, max_iter, reg0,
@@ -847,7 +908,7 @@ def line_update(
     DYNAMIC_STEPS (2): ``n_steps`` backward-Euler steps of ``h`` s with the predefined
       positions interpolated linearly from ``pred_prev`` (0 steps: dynamic nodes stay
       put).
-    Every solve is per muscle (:func:`_solve_muscles`).
+    Every solve is per muscle (:func:`_minimise`).
     Outputs (written): bones (B,4,4); x_out, v_out, pred_out (N,3); seg_len,
     elong (N-1,) (length over relaxed rest length); lengths (M,); res (M,) the
     residual per muscle (dynamic mode: the worst over the internal steps, so an
@@ -878,6 +939,7 @@ def line_update(
     for k in range(res.shape[0]):
         res[k] = 0.0
     r = np.zeros(res.shape[0])
+    work = _workspace(n, adr.shape[0])
     if start == DYNAMIC_STEPS:
         # dynamic: fixed internal steps; non-dynamic nodes follow their behaviour and
         # keep its velocity, so a node switched to dynamic carries on smoothly
@@ -904,11 +966,14 @@ def line_update(
             for i in range(n):
                 for c in range(3):
                     x0[i, c] = y[i, c] if dynamic[i] else p[i, c]
-            iterations += _solve_muscles(
-                x0, dynamic, p, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y,
+            for i in range(n):
+                for c in range(3):
+                    xs[i, c] = x0[i, c]
+            iterations += _minimise(
+                xs, dynamic, p, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y,
                 xp, u_prev, rot, centre, radii, shape, repel, strength, influence, scale,
-                reach, minor, pair_field, pair_seg_local, pair_adr, pair_num, node_scale, adr,
-                num, tol, max_iter, reg0, xs, r)
+                reach, minor, pair_field, pair_seg, node_scale, adr, num, node_muscle, tol,
+                max_iter, reg0, r, *work)
             for i in range(n):
                 for c in range(3):
                     vp[i, c] = (xs[i, c] - xp[i, c]) / h if dynamic[i] \
@@ -939,11 +1004,14 @@ def line_update(
                         x0[i, c] = x_prev[i, c] + (pred_out[i, c] - pred_prev[i, c])
         empty = np.zeros((n, 3))
         empty_u = np.zeros((max(n - 1, 0), 3))
-        iterations = _solve_muscles(
-            x0, dynamic, pred_out, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, 0.0,
-            empty, empty, empty_u, rot, centre, radii, shape, repel, strength, influence, scale,
-            reach, minor, pair_field, pair_seg_local, pair_adr, pair_num, node_scale, adr, num,
-            tol, max_iter, reg0, x_out, res)
+        for i in range(n):
+            for c in range(3):
+                x_out[i, c] = x0[i, c]
+        iterations = _minimise(
+            x_out, dynamic, pred_out, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
+            0.0, empty, empty, empty_u, rot, centre, radii, shape, repel, strength, influence,
+            scale, reach, minor, pair_field, pair_seg, node_scale, adr, num, node_muscle, tol,
+            max_iter, reg0, res, *work)
         for i in range(n):
             for c in range(3):
                 v_out[i, c] = 0.0

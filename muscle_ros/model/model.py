@@ -126,10 +126,9 @@ def _kernel_args(skeleton, lines, rest_segment_length, rest_local):
             lines.pair_node, lines.pair_bone, lines.pair_weight, lines.pair_local, rest_local,
             lines.seg_k, lines.seg_ell, lines.seg_delta, lines.seg_c, lines.seg_real,
             rest_segment_length, lines.mass, lines.anchor, lines.gravity, lines.node_scale,
-            lines.adr, lines.num, fs.pair_num > 0,
+            lines.adr, lines.num, lines.node_muscle, fs.pair_num > 0,
             fs.bone, fs.local, fs.radii, fs.shape, fs.repel, fs.strength, fs.influence,
-            fs.scale, fs.reach, fs.minor, fs.pair_field, fs.pair_seg_local, fs.pair_adr,
-            fs.pair_num)
+            fs.scale, fs.reach, fs.minor, fs.pair_field, fs.pair_seg)
 
 
 def run_line_kernel(model_args, n_nodes, n_bones, n_muscles, q, x_prev, v_prev,
