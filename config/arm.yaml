@@ -494,6 +494,6 @@ fields:
 solver:
   mode: quasi_static
   tolerance: 1.0e-6
-  max_iterations: 30
+  max_iterations: 100   # converged muscles stop iterating: only the few slow ones use it
   time_step: 0.002
   max_gap: 0.1
