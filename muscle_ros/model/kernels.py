@@ -465,7 +465,8 @@ def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, node_muscle, shif
         if not free[i]:
             Ld[i, 0], Ld[i, 1], Ld[i, 2], Ld[i, 3], Ld[i, 4], Ld[i, 5] = \
                 1.0, 0.0, 1.0, 0.0, 0.0, 1.0
-            Lo[i, :, :] = 0.0
+            for r in range(3):
+                Lo[i, r, 0], Lo[i, r, 1], Lo[i, r, 2] = 0.0, 0.0, 0.0
             continue
         ri = reg[node_muscle[i]] + shift
         s00 = diag[i, 0, 0] + wneg * ndiag[i, 0, 0] + ri
@@ -496,7 +497,8 @@ def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, node_muscle, shif
             s21 -= e0 * c0 + e1 * c1 + e2 * c2
             s22 -= e0 * e0 + e1 * e1 + e2 * e2
         else:
-            Lo[i, :, :] = 0.0
+            for r in range(3):
+                Lo[i, r, 0], Lo[i, r, 1], Lo[i, r, 2] = 0.0, 0.0, 0.0
         # 3x3 Cholesky; not positive definite -> False (NaN fails the tests too)
         if not s00 > 0.0:
             return False
