@@ -447,19 +447,22 @@ def block_tridiagonal_solve(diag, off, rhs, free, reg, out):
     diag (N,3,3), off (N-1,3,3) the upper blocks A[i, i+1], rhs (N,3). ``reg`` is
     added to the diagonal of free nodes. Returns False if not positive definite."""
     n = diag.shape[0]
-    return _block_solve(diag, off, diag, off, 0.0, rhs, free, np.full(1, reg),
-                        np.zeros(n, dtype=np.intp), 0.0, out, np.empty((n, 6)),
-                        np.empty((n, 3, 3)), np.empty((n, 3)))
+    return _block_solve(diag, off, diag, off, np.zeros(1), rhs, free, np.full(1, reg),
+                        np.zeros(n, dtype=np.intp), np.zeros(1), out, np.empty((n, 6)),
+                        np.empty((n, 3, 3)), np.empty((n, 3))) < 0
 
 
 @njit
 def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, node_muscle, shift, out, Ld,
                  Lo, yv):
-    """Block Cholesky of ``(diag + wneg ndiag, off + wneg noff)`` (+ the node's
-    muscle's ``reg[node_muscle]`` (M,) and ``shift`` on free nodes' diagonal) and the
-    solve, with its work arrays passed in (no allocation):
-    Ld (N,6) the lower triangles (l00 l10 l11 l20 l21 l22), Lo (N,3,3) the
-    sub-diagonal blocks L[i,i-1], yv (N,3). Rows of fixed nodes are the identity."""
+    """Block Cholesky of ``(diag + w ndiag, off + w noff)`` (+ ``reg + shift`` on free
+    nodes' diagonal), ``w``, ``reg`` and ``shift`` those of the node's muscle
+    (``wneg``, ``reg``, ``shift`` (M,), ``node_muscle`` (N,)), and the solve, with its
+    work arrays passed in (no allocation): Ld (N,6) the lower triangles (l00 l10 l11
+    l20 l21 l22), Lo (N,3,3) the sub-diagonal blocks L[i,i-1], yv (N,3). Rows of
+    fixed nodes are the identity. Returns -1, or the first row that is not positive
+    definite (or gives a non-finite solution), so that the caller knows whose
+    system failed."""
     n = diag.shape[0]
     for i in range(n):
         if not free[i]:
@@ -468,21 +471,23 @@ def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, node_muscle, shif
             for r in range(3):
                 Lo[i, r, 0], Lo[i, r, 1], Lo[i, r, 2] = 0.0, 0.0, 0.0
             continue
-        ri = reg[node_muscle[i]] + shift
-        s00 = diag[i, 0, 0] + wneg * ndiag[i, 0, 0] + ri
-        s10 = diag[i, 1, 0] + wneg * ndiag[i, 1, 0]
-        s11 = diag[i, 1, 1] + wneg * ndiag[i, 1, 1] + ri
-        s20 = diag[i, 2, 0] + wneg * ndiag[i, 2, 0]
-        s21 = diag[i, 2, 1] + wneg * ndiag[i, 2, 1]
-        s22 = diag[i, 2, 2] + wneg * ndiag[i, 2, 2] + ri
+        mu = node_muscle[i]
+        ri = reg[mu] + shift[mu]
+        wn = wneg[mu]
+        s00 = diag[i, 0, 0] + wn * ndiag[i, 0, 0] + ri
+        s10 = diag[i, 1, 0] + wn * ndiag[i, 1, 0]
+        s11 = diag[i, 1, 1] + wn * ndiag[i, 1, 1] + ri
+        s20 = diag[i, 2, 0] + wn * ndiag[i, 2, 0]
+        s21 = diag[i, 2, 1] + wn * ndiag[i, 2, 1]
+        s22 = diag[i, 2, 2] + wn * ndiag[i, 2, 2] + ri
         if i > 0 and free[i - 1]:
             # L[i,i-1] = A[i,i-1] L[i-1,i-1]^-T, with A[i,i-1] = off[i-1]^T
             p00, p10, p11, p20, p21, p22 = Ld[i - 1, 0], Ld[i - 1, 1], Ld[i - 1, 2], \
                 Ld[i - 1, 3], Ld[i - 1, 4], Ld[i - 1, 5]
             for r in range(3):
-                b0 = off[i - 1, 0, r] + wneg * noff[i - 1, 0, r]
-                b1 = off[i - 1, 1, r] + wneg * noff[i - 1, 1, r]
-                b2 = off[i - 1, 2, r] + wneg * noff[i - 1, 2, r]
+                b0 = off[i - 1, 0, r] + wn * noff[i - 1, 0, r]
+                b1 = off[i - 1, 1, r] + wn * noff[i - 1, 1, r]
+                b2 = off[i - 1, 2, r] + wn * noff[i - 1, 2, r]
                 x0 = b0 / p00
                 x1 = (b1 - x0 * p10) / p11
                 x2 = (b2 - x0 * p20 - x1 * p21) / p22
@@ -501,18 +506,18 @@ def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, node_muscle, shif
                 Lo[i, r, 0], Lo[i, r, 1], Lo[i, r, 2] = 0.0, 0.0, 0.0
         # 3x3 Cholesky; not positive definite -> False (NaN fails the tests too)
         if not s00 > 0.0:
-            return False
+            return i
         l00 = math.sqrt(s00)
         l10 = s10 / l00
         l20 = s20 / l00
         d1 = s11 - l10 * l10
         if not d1 > 0.0:
-            return False
+            return i
         l11 = math.sqrt(d1)
         l21 = (s21 - l20 * l10) / l11
         d2 = s22 - l20 * l20 - l21 * l21
         if not d2 > 0.0:
-            return False
+            return i
         Ld[i, 0], Ld[i, 1], Ld[i, 2], Ld[i, 3], Ld[i, 4], Ld[i, 5] = \
             l00, l10, l11, l20, l21, math.sqrt(d2)
     # forward: L y = b
@@ -544,9 +549,9 @@ def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, node_muscle, shif
         if not free[i]:
             x0 = x1 = x2 = 0.0
         if not (math.isfinite(x0) and math.isfinite(x1) and math.isfinite(x2)):
-            return False
+            return i
         out[i, 0], out[i, 1], out[i, 2] = x0, x1, x2
-    return True
+    return -1
 
 
 @njit
@@ -604,14 +609,16 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
 @njit
 def _workspace(n, m_count):
     """The work arrays of :func:`_minimise` for n nodes and m_count muscles, in its
-    argument order: per muscle active, searching (bool), e1, e2, slope, alpha, reg;
-    per node free_eff; trial (N,3); g1 (N,3), d1 (N,3,3), o1 (N-1,3,3), nd1, no1 and
+    argument order: per muscle active, searching (bool), e1, e2, slope, alpha, reg,
+    nu (largest negative curvature), wneg, shift, stage (int: the shift tried); per
+    node free_eff; trial (N,3); g1 (N,3), d1 (N,3,3), o1 (N-1,3,3), nd1, no1 and
     the same for the line search's trial (2); dx, rhs (N,3); the Cholesky's wl
     (N,6), wo (N,3,3), wy (N,3); scratch (SCRATCH,)."""
     k = max(n - 1, 0)
     return (np.zeros(m_count, dtype=np.bool_), np.zeros(m_count, dtype=np.bool_),
             np.zeros(m_count), np.zeros(m_count), np.zeros(m_count), np.zeros(m_count),
-            np.zeros(m_count), np.zeros(n, dtype=np.bool_), np.zeros((n, 3)),
+            np.zeros(m_count), np.zeros(m_count), np.zeros(m_count), np.zeros(m_count),
+            np.zeros(m_count, dtype=np.intp), np.zeros(n, dtype=np.bool_), np.zeros((n, 3)),
             np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((k, 3, 3)), np.zeros((n, 3, 3)),
             np.zeros((k, 3, 3)),
             np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((k, 3, 3)), np.zeros((n, 3, 3)),
@@ -625,7 +632,8 @@ def _minimise(x, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
               h, y, x_prev, u_prev,
               rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
               pair_field, pair_seg, node_scale, adr, num, node_muscle, tol, max_iter, reg0,
-              res, active, searching, e1, e2, slope, alpha, reg, free_eff, trial,
+              res, active, searching, e1, e2, slope, alpha, reg, nu, wneg, shift, stage,
+              free_eff, trial,
               g1, d1, o1, nd1, no1, g2, d2, o2, nd2, no2, dx, rhs, wl, wo, wy, scratch):
     """:func:`minimise` in place: ``x`` (N,3) is the start and receives the result,
     ``res`` (M,) the residuals; the work arrays after it as :func:`_workspace`
@@ -651,40 +659,53 @@ def _minimise(x, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
     for k in range(m_count):
         active[k] = res[k] > tol
         n_active += active[k]
+    n_shifts = len(SHIFTS)
     it = 0
     while it < max_iter and n_active > 0:
         it += 1
-        neg = False
-        nu = 0.0
+        for k in range(m_count):
+            nu[k] = 0.0
         for a in range(n):
             free_eff[a] = free[a] and active[node_muscle[a]]
             if free_eff[a]:
                 for i in range(3):
                     rhs[a, i] = -g1[a, i]
                     if nd1[a, i, i] < 0.0:
-                        neg = True
-                        nu = max(nu, -nd1[a, i, i])
+                        nu[node_muscle[a]] = max(nu[node_muscle[a]], -nd1[a, i, i])
             else:
                 for i in range(3):
                     rhs[a, i] = 0.0
-        ok = False
-        if neg:
-            # the exact Hessian if it is definite; else the smallest of a few shifts
-            # (fractions of the largest negative curvature) that makes it so -- keeps
-            # most of the curvature where a single node's lateral instability would
-            # otherwise throw all of it away
-            for share in SHIFTS:
-                ok = _block_solve(d1, o1, nd1, no1, 1.0, rhs, free_eff, reg, node_muscle,
-                                  share * nu, dx, wl, wo, wy)
-                if ok:
-                    break
-        if not ok:
-            ok = _block_solve(d1, o1, nd1, no1, 0.0, rhs, free_eff, reg, node_muscle, 0.0, dx,
-                              wl, wo, wy)
-        if not ok:
-            # which muscle's block failed is not known: all active ones regularise more
-            n_active = _regularise_more(active, searching, reg, m_count, False)
-            continue
+        # each muscle: the exact Hessian if it is definite; else the smallest of a few
+        # shifts (fractions of its largest negative curvature) that makes it so --
+        # keeps most of the curvature where a single node's lateral instability would
+        # otherwise throw all of it away; else the projected (PSD) Hessian; else more
+        # regularisation. The solve says which muscle failed; only that one moves on.
+        for k in range(m_count):
+            stage[k] = 0 if nu[k] > 0.0 else n_shifts
+        while True:
+            for k in range(m_count):
+                wneg[k] = 1.0 if stage[k] < n_shifts else 0.0
+                shift[k] = SHIFTS[stage[k]] * nu[k] if stage[k] < n_shifts else 0.0
+            row = _block_solve(d1, o1, nd1, no1, wneg, rhs, free_eff, reg, node_muscle, shift,
+                               dx, wl, wo, wy)
+            if row < 0:
+                break
+            k = node_muscle[row]
+            if stage[k] < n_shifts:
+                stage[k] += 1
+                continue
+            reg[k] *= REG_GROWTH
+            if reg[k] > REG_MAX:             # gives up: held where it is, residual kept
+                active[k] = False
+                for a in range(adr[k], adr[k] + num[k]):
+                    free_eff[a] = False
+                    for i in range(3):
+                        rhs[a, i] = 0.0
+        n_active = 0
+        for k in range(m_count):
+            n_active += active[k]
+        if n_active == 0:
+            break
         for k in range(m_count):
             slope[k] = 0.0
             alpha[k] = 1.0
@@ -722,18 +743,18 @@ def _minimise(x, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
             if active[k] and res[k] <= tol:
                 active[k] = False
         # a muscle whose step was refused regularises more and tries again
-        n_active = _regularise_more(active, searching, reg, m_count, True)
+        n_active = _regularise_more(active, searching, reg, m_count)
     return it
 
 
 @njit
-def _regularise_more(active, refused, reg, m_count, only_refused):
-    """Raise the regularisation of the active muscles (``only_refused``: of those
-    whose step was refused) tenfold; a muscle past REG_MAX stops (its residual
-    says how far it got). Returns the number of muscles still active."""
+def _regularise_more(active, refused, reg, m_count):
+    """Raise the regularisation of the active muscles whose step was ``refused``
+    tenfold; a muscle past REG_MAX stops (its residual says how far it got).
+    Returns the number of muscles still active."""
     n_active = 0
     for k in range(m_count):
-        if active[k] and (refused[k] or not only_refused):
+        if active[k] and refused[k]:
             reg[k] *= REG_GROWTH
             if reg[k] > REG_MAX:
                 active[k] = False
