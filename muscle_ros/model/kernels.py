@@ -455,16 +455,26 @@ def block_tridiagonal_solve(diag, off, rhs, free, reg, out):
 @njit
 def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, node_muscle, shift, out, Ld,
                  Lo, yv):
-    """Block Cholesky of ``(diag + w ndiag, off + w noff)`` (+ ``reg + shift`` on free
-    nodes' diagonal), ``w``, ``reg`` and ``shift`` those of the node's muscle
-    (``wneg``, ``reg``, ``shift`` (M,), ``node_muscle`` (N,)), and the solve, with its
-    work arrays passed in (no allocation): Ld (N,6) the lower triangles (l00 l10 l11
-    l20 l21 l22), Lo (N,3,3) the sub-diagonal blocks L[i,i-1], yv (N,3). Rows of
-    fixed nodes are the identity. Returns -1, or the first row that is not positive
-    definite (or gives a non-finite solution), so that the caller knows whose
-    system failed."""
+    """:func:`_factor` from the first row, then :func:`_substitute` (yv (N,3) its
+    work array): -1, or the first row that failed."""
+    row = _factor(diag, off, ndiag, noff, wneg, free, reg, node_muscle, shift, Ld, Lo, 0)
+    if row >= 0:
+        return row
+    return _substitute(rhs, free, out, Ld, Lo, yv)
+
+
+@njit
+def _factor(diag, off, ndiag, noff, wneg, free, reg, node_muscle, shift, Ld, Lo, start):
+    """The block Cholesky of ``(diag + w ndiag, off + w noff)`` (+ ``reg + shift`` on
+    free nodes' diagonal), ``w``, ``reg`` and ``shift`` those of the node's muscle
+    (``wneg``, ``reg``, ``shift`` (M,), ``node_muscle`` (N,)), into the work arrays
+    Ld (N,6) (the lower triangles l00 l10 l11 l20 l21 l22) and Lo (N,3,3) (the
+    sub-diagonal blocks L[i,i-1]); rows of fixed nodes are the identity. Factors
+    rows ``start`` on: the rows before must be factored already and not coupled to
+    row ``start`` (a muscle's first row). Returns -1, or the first row that is not
+    positive definite, so that the caller knows whose system failed."""
     n = diag.shape[0]
-    for i in range(n):
+    for i in range(start, n):
         if not free[i]:
             Ld[i, 0], Ld[i, 1], Ld[i, 2], Ld[i, 3], Ld[i, 4], Ld[i, 5] = \
                 1.0, 0.0, 1.0, 0.0, 0.0, 1.0
@@ -520,6 +530,14 @@ def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, node_muscle, shif
             return i
         Ld[i, 0], Ld[i, 1], Ld[i, 2], Ld[i, 3], Ld[i, 4], Ld[i, 5] = \
             l00, l10, l11, l20, l21, math.sqrt(d2)
+    return -1
+
+
+@njit
+def _substitute(rhs, free, out, Ld, Lo, yv):
+    """Forward and back substitution with the factor of :func:`_factor`: ``out``
+    (N,3) (0 on fixed rows). Returns -1, or the first row with a non-finite value."""
+    n = rhs.shape[0]
     # forward: L y = b
     y0 = y1 = y2 = 0.0
     for i in range(n):
@@ -682,17 +700,25 @@ def _minimise(x, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
         # regularisation. The solve says which muscle failed; only that one moves on.
         for k in range(m_count):
             stage[k] = 0 if nu[k] > 0.0 else n_shifts
+        for k in range(m_count):
+            wneg[k] = 1.0 if stage[k] < n_shifts else 0.0
+            shift[k] = SHIFTS[stage[k]] * nu[k] if stage[k] < n_shifts else 0.0
+        start = 0
         while True:
-            for k in range(m_count):
-                wneg[k] = 1.0 if stage[k] < n_shifts else 0.0
-                shift[k] = SHIFTS[stage[k]] * nu[k] if stage[k] < n_shifts else 0.0
-            row = _block_solve(d1, o1, nd1, no1, wneg, rhs, free_eff, reg, node_muscle, shift,
-                               dx, wl, wo, wy)
+            # the muscles are not coupled: after a failure, refactor from the first
+            # row of the muscle that failed, keeping the rows before it
+            row = _factor(d1, o1, nd1, no1, wneg, free_eff, reg, node_muscle, shift, wl, wo,
+                          start)
             if row < 0:
-                break
+                row = _substitute(rhs, free_eff, dx, wl, wo, wy)
+                if row < 0:
+                    break
             k = node_muscle[row]
+            start = adr[k]
             if stage[k] < n_shifts:
                 stage[k] += 1
+                wneg[k] = 1.0 if stage[k] < n_shifts else 0.0
+                shift[k] = SHIFTS[stage[k]] * nu[k] if stage[k] < n_shifts else 0.0
                 continue
             reg[k] *= REG_GROWTH
             if reg[k] > REG_MAX:             # gives up: held where it is, residual kept
