@@ -139,3 +139,39 @@ def test_dynamic_mode_comes_back_to_the_quasi_static_equilibrium(arm):
     scene.update(clip[1], t=t + 11 * scene.options.max_gap, meshes=False)   # moving again
     r = scene.update(target, t=0.0, meshes=False)                            # a bag loop
     assert r.reset and max(node_gap(scene, r, quasi).values()) <= SAME
+
+
+def test_each_muscle_takes_the_newton_path_it_takes_alone(arm):
+    """kernels.minimise steps all muscles together, but each with its own line
+    search, shift and regularisation: every muscle ends bitwise where a solve of
+    that muscle alone ends, from the same start, whatever the others do."""
+    from muscle_ros.model import kernels
+    from muscle_ros.model.fields import pose_fields
+    m, lm = arm.model, arm.model.lines
+    fs = lm.fields
+    p = random_postures(arm, 1, seed=21)[0]
+    q, _, _ = m.skeleton.apply_positions(m.skeleton.rest, p)
+    bones = m.skeleton.forward(q)
+    pred = kernels.carry_nodes(bones, lm.pair_node, lm.pair_bone, lm.pair_weight,
+                               lm.pair_local, np.empty((lm.n_nodes, 3)))
+    x0 = np.where(lm.dynamic0[:, None], m.rest_nodes, pred)     # far from the solution
+    rot, centre = pose_fields(fs, bones)
+    n = lm.n_nodes
+
+    def solve(a, b, pairs, adr):
+        z = np.zeros((b - a, 3))
+        return kernels.minimise(
+            np.ascontiguousarray(x0[a:b]), lm.dynamic0[a:b], pred[a:b], lm.seg_k[a:b - 1],
+            lm.seg_ell[a:b - 1], lm.seg_delta[a:b - 1], lm.seg_c[a:b - 1], lm.mass[a:b],
+            lm.anchor[a:b], lm.gravity, 0.0, z, z, np.zeros((b - a - 1, 3)), rot, centre,
+            fs.radii, fs.shape, fs.repel, fs.strength, fs.influence, fs.scale, fs.reach,
+            fs.minor, fs.pair_field[pairs], fs.pair_seg[pairs] - a, lm.node_scale[a:b], adr,
+            1e-9, 200, m.reg)
+
+    whole, _, res = solve(0, n, np.arange(len(fs.pair_seg)), lm.adr)
+    for k in range(len(lm.adr)):
+        a, b = lm.adr[k], lm.adr[k] + lm.num[k]
+        pairs = np.flatnonzero(lm.node_muscle[fs.pair_seg] == k)
+        alone, _, r = solve(a, b, pairs, np.zeros(1, dtype=np.intp))
+        np.testing.assert_array_equal(whole[a:b], alone, err_msg=lm.muscle_names[k])
+        assert r[0] == res[k]
