@@ -255,3 +255,54 @@ def test_a_clip_looping_back_to_its_start_repeats_itself(arm, mode):
             out.append(r.arrays.nodes)
         passes.append(np.array(out))
     assert np.abs(passes[0] - passes[1]).max() <= 1e-4
+
+
+def figures(n: int = 5000) -> None:
+    """Print the figures doc/posture_function.md quotes (run this file as a script:
+    ``python test/test_trajectories.py [N]``): history dependence over a random run
+    of N postures against a reset and a jump, and the updates that did not
+    converge on N/2 random postures at 30 Hz and on 20 punches at 100 Hz, in both
+    modes."""
+    arm = Scene.from_file(bundled_scene_path())
+    sk = arm.model.skeleton
+    s, rng, worst, stuck = fresh(arm), np.random.default_rng(123), 0.0, 0
+    for i in range(n):
+        p = dict(zip(arm.joint_names, rng.uniform(sk.input_lower, sk.input_upper).tolist()))
+        r = s.update(p, meshes=False)
+        check(s, r)
+        stuck += not r.converged
+        if i % 10 == 9:
+            f = update(arm.model, make_data(arm.model), p, options=arm.options, meshes=False)
+            worst = max(worst, float(np.abs(r.arrays.nodes - f.arrays.nodes).max()))
+    print(f"random run of {n} postures: largest node gap against a reset and a jump "
+          f"{worst:.2e} m (every 10th posture); {stuck} postures not converged (flagged)")
+    for mode in ("quasi_static", "dynamic"):
+        s, rng, jumps, last, stuck = fresh(arm, mode=mode), np.random.default_rng(7), [], None, 0
+        for i in range(n // 2):
+            p = dict(zip(arm.joint_names, rng.uniform(sk.input_lower, sk.input_upper).tolist()))
+            r = s.update(p, t=i / 30, meshes=False)
+            check(s, r)
+            stuck += not r.converged
+            w = wrist(r)
+            if last is not None:
+                jumps.append(float(np.linalg.norm(w - last)))
+            last = w
+        print(f"{mode}: {n // 2} random postures at 30 Hz (median wrist jump "
+              f"{np.median(jumps) * 1e3:.0f} mm): {stuck} not converged (flagged)")
+        traj, s, stuck, speed, last = punch(arm, 100.0, n_punches=20), fresh(arm, mode=mode), \
+            0, 0.0, None
+        for i, p in enumerate(traj):
+            r = s.update(p, t=i / 100, meshes=False)
+            check(s, r)
+            stuck += not r.converged
+            w = wrist(r)
+            if last is not None:
+                speed = max(speed, float(np.linalg.norm(w - last)) * 100)
+            last = w
+        print(f"{mode}: {len(traj)} frames of punches at 100 Hz (peak wrist {speed:.2f} m/s): "
+              f"{stuck} not converged (flagged)")
+
+
+if __name__ == "__main__":
+    import sys
+    figures(int(sys.argv[1]) if len(sys.argv) > 1 else 5000)
