@@ -704,7 +704,9 @@ def _minimise(x, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
             wneg[k] = 1.0 if stage[k] < n_shifts else 0.0
             shift[k] = SHIFTS[stage[k]] * nu[k] if stage[k] < n_shifts else 0.0
         start = 0
+        tries = 0
         while True:
+            tries += 1
             # the muscles are not coupled: after a failure, refactor from the first
             # row of the muscle that failed, keeping the rows before it
             row = _factor(d1, o1, nd1, no1, wneg, free_eff, reg, node_muscle, shift, wl, wo,
@@ -720,8 +722,10 @@ def _minimise(x, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
                 wneg[k] = 1.0 if stage[k] < n_shifts else 0.0
                 shift[k] = SHIFTS[stage[k]] * nu[k] if stage[k] < n_shifts else 0.0
                 continue
-            reg[k] *= REG_GROWTH
-            if reg[k] > REG_MAX:             # gives up: held where it is, residual kept
+            reg[k] = max(reg[k], 1e-12) * REG_GROWTH
+            # gives up (held where it is, residual kept) past REG_MAX, or on a system so
+            # broken that even that is not reached (NaN): a bounded number of tries
+            if not reg[k] <= REG_MAX or tries > 100 * m_count:
                 active[k] = False
                 for a in range(adr[k], adr[k] + num[k]):
                     free_eff[a] = False
@@ -781,8 +785,8 @@ def _regularise_more(active, refused, reg, m_count):
     n_active = 0
     for k in range(m_count):
         if active[k] and refused[k]:
-            reg[k] *= REG_GROWTH
-            if reg[k] > REG_MAX:
+            reg[k] = max(reg[k], 1e-12) * REG_GROWTH
+            if not reg[k] <= REG_MAX:
                 active[k] = False
         n_active += active[k]
     return n_active
