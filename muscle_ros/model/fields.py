@@ -64,6 +64,7 @@ class FieldSet:
     reach : (F,) float       bounding-sphere radius (m)
     minor : (F, 3) float     push direction (local frame) for a node at the centre
     pair_field, pair_seg : (P,) int   candidate pairs; segment s joins nodes s and s+1
+    pair_num : (M,) int      candidate pairs per muscle (0: no field acts on it)
     """
 
     names: list
@@ -79,6 +80,7 @@ class FieldSet:
     minor: np.ndarray
     pair_field: np.ndarray
     pair_seg: np.ndarray
+    pair_num: np.ndarray
 
     @property
     def n(self) -> int:
@@ -118,8 +120,13 @@ def compile_fields(specs, bone_index, bone_rest, muscle_segments) -> FieldSet:
         ps.append(np.asarray(segs, dtype=np.intp))
     pair_field = np.concatenate(pf) if pf else np.zeros(0, np.intp)
     pair_seg = np.concatenate(ps) if ps else np.zeros(0, np.intp)
+    # how many pairs each muscle has: a muscle with none has a convex energy
+    seg_muscle = np.full(int(all_segs.max(initial=-1)) + 1, -1, dtype=np.intp)
+    for m, segs in enumerate(muscle_segments.values()):
+        seg_muscle[np.asarray(segs, dtype=np.intp)] = m
+    pair_num = np.bincount(seg_muscle[pair_seg], minlength=len(muscle_segments)).astype(np.intp)
     return FieldSet([s.name for s in specs], bone, local, radii, shape, repel, strength,
-                    influence, scale, reach, minor, pair_field, pair_seg)
+                    influence, scale, reach, minor, pair_field, pair_seg, pair_num)
 
 
 def pose_fields(fields: FieldSet, bone_T: np.ndarray):

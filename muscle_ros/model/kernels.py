@@ -117,10 +117,12 @@ def terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
     """Energy of all lines at x; fills grad (N,3), diag (N,3,3), off (N-1,3,3) and the
     fields' negative curvature ndiag/noff. h > 0 adds backward-Euler inertia and
     dampers. Returns (energy, has_negative_curvature)."""
+    n = x.shape[0]
     return _terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y,
                   x_prev, u_prev, rot, centre, radii, shape, repel, strength, influence,
                   scale, reach, minor, pair_field, pair_seg, grad, diag, off, ndiag, noff,
-                  np.empty(SCRATCH))
+                  np.empty(SCRATCH), np.zeros(n, dtype=np.intp), np.ones(1, dtype=np.bool_),
+                  np.zeros(1))
 
 
 @njit
@@ -128,21 +130,39 @@ def _terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
           h, y, x_prev, u_prev,
           rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
           pair_field, pair_seg,
-          grad, diag, off, ndiag, noff, scratch):
-    """Energy of all lines at x; fills grad (N,3), diag (N,3,3), off (N-1,3,3) and the
-    fields' negative curvature ndiag/noff. h > 0 adds backward-Euler inertia and
-    dampers. Returns (energy, has_negative_curvature)."""
+          grad, diag, off, ndiag, noff, scratch, node_muscle, active, e_muscle):
+    """Energy of the ``active`` (M,) muscles' lines at x (``node_muscle`` (N,): each
+    node's muscle); fills grad (N,3), diag (N,3,3), off (N-1,3,3) and the fields'
+    negative curvature ndiag/noff (zero on inactive muscles' nodes) and each active
+    muscle's energy ``e_muscle`` (M,). h > 0 adds backward-Euler inertia and
+    dampers. Returns (energy of the active muscles, has_negative_curvature)."""
     n = x.shape[0]
-    grad[:] = 0.0
-    diag[:] = 0.0
-    off[:] = 0.0
-    energy = 0.0
+    fields_on = pair_seg.shape[0] > 0
+    for a in range(n):           # only the active muscles' rows: the others keep theirs
+        if active[node_muscle[a]]:
+            for i in range(3):
+                grad[a, i] = 0.0
+                for j in range(3):
+                    diag[a, i, j] = 0.0
+                    if fields_on:
+                        ndiag[a, i, j] = 0.0
+                    if a < n - 1:
+                        off[a, i, j] = 0.0
+                        if fields_on:
+                            noff[a, i, j] = 0.0
+    for mu in range(e_muscle.shape[0]):
+        if active[mu]:
+            e_muscle[mu] = 0.0
     hs = scratch[54:63].reshape((3, 3))
     for s in range(n - 1):
         k = seg_k[s]
         c = seg_c[s] if h > 0.0 else 0.0
         if k == 0.0 and c == 0.0:
             continue
+        mu = node_muscle[s]
+        if not active[mu]:
+            continue
+        energy = 0.0
         dx0 = x[s + 1, 0] - x[s, 0]
         dx1 = x[s + 1, 1] - x[s, 1]
         dx2 = x[s + 1, 2] - x[s, 2]
@@ -178,8 +198,13 @@ def _terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
                 diag[s, i, j] += hs[i, j]
                 diag[s + 1, i, j] += hs[i, j]
                 off[s, i, j] -= hs[i, j]
+        e_muscle[mu] += energy
     gravity_on = gravity[0] != 0.0 or gravity[1] != 0.0 or gravity[2] != 0.0
     for a in range(n):
+        mu = node_muscle[a]
+        if not active[mu]:
+            continue
+        energy = 0.0
         if gravity_on:
             m = mass[a]
             energy -= m * (x[a, 0] * gravity[0] + x[a, 1] * gravity[1] + x[a, 2] * gravity[2])
@@ -199,17 +224,21 @@ def _terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
                 energy += 0.5 * w * d * d
                 grad[a, i] += w * d
                 diag[a, i, i] += w
+        e_muscle[mu] += energy
     has_neg = False
-    if pair_seg.shape[0] > 0:
-        ndiag[:] = 0.0
-        noff[:] = 0.0
-        energy += _fields(x, rot, centre, radii, shape, repel, strength, influence, scale,
-                          reach, minor, pair_field, pair_seg, grad, diag, off, ndiag, noff,
-                          scratch)
+    if fields_on:
+        _fields(x, rot, centre, radii, shape, repel, strength, influence, scale,
+                reach, minor, pair_field, pair_seg, grad, diag, off, ndiag, noff,
+                scratch, node_muscle, active, e_muscle)
         for a in range(ndiag.shape[0]):
-            if ndiag[a, 0, 0] != 0.0 or ndiag[a, 1, 1] != 0.0 or ndiag[a, 2, 2] != 0.0:
+            if active[node_muscle[a]] and (ndiag[a, 0, 0] != 0.0 or ndiag[a, 1, 1] != 0.0
+                                           or ndiag[a, 2, 2] != 0.0):
                 has_neg = True
                 break
+    energy = 0.0
+    for mu in range(e_muscle.shape[0]):
+        if active[mu]:
+            energy += e_muscle[mu]
     return energy, has_neg
 
 
@@ -246,8 +275,10 @@ def _centre_direction(minor, s0, s1, s2, inv, capsule, out):
 
 @njit
 def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
-            pair_field, pair_seg, grad, diag, off, ndiag, noff, scratch):
-    energy = 0.0
+            pair_field, pair_seg, grad, diag, off, ndiag, noff, scratch, node_muscle, active,
+            e_muscle):
+    """The fields' energy, added to the active muscles' ``e_muscle``, and their
+    gradient and Hessian blocks (see :func:`_terms`)."""
     # small work vectors as views of one scratch array: no allocation per call
     pa, pb, q, inv = scratch[0:3], scratch[3:6], scratch[6:9], scratch[9:12]
     mn, sl, dqs = scratch[12:15], scratch[15:18], scratch[18:21]
@@ -258,6 +289,9 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
     for p in range(pair_seg.shape[0]):
         f = pair_field[p]
         s = pair_seg[p]
+        mu = node_muscle[s]
+        if not active[mu]:
+            continue
         # bounding-sphere test, world frame
         ab2 = 0.0
         cab = 0.0
@@ -331,7 +365,7 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
             alpha = dE / rho
         if e == 0.0 and dE == 0.0 and gamma == 0.0 and alpha == 0.0:
             continue
-        energy += e
+        e_muscle[mu] += e
         gamma = max(gamma, 0.0)
         # m = R diag(inv); mn = m n; mm = m m^T
         for i in range(3):
@@ -404,7 +438,6 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
                         ndiag[s, i, j] += c * wva[i] * wva[j]
                         ndiag[s + 1, i, j] += c * wvb[i] * wvb[j]
                         noff[s, i, j] += c * wva[i] * wvb[j]
-    return energy
 
 
 @njit
@@ -414,37 +447,57 @@ def block_tridiagonal_solve(diag, off, rhs, free, reg, out):
     diag (N,3,3), off (N-1,3,3) the upper blocks A[i, i+1], rhs (N,3). ``reg`` is
     added to the diagonal of free nodes. Returns False if not positive definite."""
     n = diag.shape[0]
-    return _block_solve(diag, off, diag, off, 0.0, rhs, free, reg, out, np.empty((n, 6)),
-                        np.empty((n, 3, 3)), np.empty((n, 3)))
+    return _block_solve(diag, off, diag, off, np.zeros(1), rhs, free, np.full(1, reg),
+                        np.zeros(n, dtype=np.intp), np.zeros(1), out, np.empty((n, 6)),
+                        np.empty((n, 3, 3)), np.empty((n, 3))) < 0
 
 
 @njit
-def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, out, Ld, Lo, yv):
-    """Block Cholesky of ``(diag + wneg ndiag, off + wneg noff)`` (+ ``reg`` on free
-    nodes' diagonal) and the solve, with its work arrays passed in (no allocation):
-    Ld (N,6) the lower triangles (l00 l10 l11 l20 l21 l22), Lo (N,3,3) the
-    sub-diagonal blocks L[i,i-1], yv (N,3). Rows of fixed nodes are the identity."""
+def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, node_muscle, shift, out, Ld,
+                 Lo, yv):
+    """:func:`_factor` from the first row, then :func:`_substitute` (yv (N,3) its
+    work array): -1, or the first row that failed."""
+    row = _factor(diag, off, ndiag, noff, wneg, free, reg, node_muscle, shift, Ld, Lo, 0)
+    if row >= 0:
+        return row
+    return _substitute(rhs, free, out, Ld, Lo, yv)
+
+
+@njit
+def _factor(diag, off, ndiag, noff, wneg, free, reg, node_muscle, shift, Ld, Lo, start):
+    """The block Cholesky of ``(diag + w ndiag, off + w noff)`` (+ ``reg + shift`` on
+    free nodes' diagonal), ``w``, ``reg`` and ``shift`` those of the node's muscle
+    (``wneg``, ``reg``, ``shift`` (M,), ``node_muscle`` (N,)), into the work arrays
+    Ld (N,6) (the lower triangles l00 l10 l11 l20 l21 l22) and Lo (N,3,3) (the
+    sub-diagonal blocks L[i,i-1]); rows of fixed nodes are the identity. Factors
+    rows ``start`` on: the rows before must be factored already and not coupled to
+    row ``start`` (a muscle's first row). Returns -1, or the first row that is not
+    positive definite, so that the caller knows whose system failed."""
     n = diag.shape[0]
-    for i in range(n):
+    for i in range(start, n):
         if not free[i]:
             Ld[i, 0], Ld[i, 1], Ld[i, 2], Ld[i, 3], Ld[i, 4], Ld[i, 5] = \
                 1.0, 0.0, 1.0, 0.0, 0.0, 1.0
-            Lo[i, :, :] = 0.0
+            for r in range(3):
+                Lo[i, r, 0], Lo[i, r, 1], Lo[i, r, 2] = 0.0, 0.0, 0.0
             continue
-        s00 = diag[i, 0, 0] + wneg * ndiag[i, 0, 0] + reg
-        s10 = diag[i, 1, 0] + wneg * ndiag[i, 1, 0]
-        s11 = diag[i, 1, 1] + wneg * ndiag[i, 1, 1] + reg
-        s20 = diag[i, 2, 0] + wneg * ndiag[i, 2, 0]
-        s21 = diag[i, 2, 1] + wneg * ndiag[i, 2, 1]
-        s22 = diag[i, 2, 2] + wneg * ndiag[i, 2, 2] + reg
+        mu = node_muscle[i]
+        ri = reg[mu] + shift[mu]
+        wn = wneg[mu]
+        s00 = diag[i, 0, 0] + wn * ndiag[i, 0, 0] + ri
+        s10 = diag[i, 1, 0] + wn * ndiag[i, 1, 0]
+        s11 = diag[i, 1, 1] + wn * ndiag[i, 1, 1] + ri
+        s20 = diag[i, 2, 0] + wn * ndiag[i, 2, 0]
+        s21 = diag[i, 2, 1] + wn * ndiag[i, 2, 1]
+        s22 = diag[i, 2, 2] + wn * ndiag[i, 2, 2] + ri
         if i > 0 and free[i - 1]:
             # L[i,i-1] = A[i,i-1] L[i-1,i-1]^-T, with A[i,i-1] = off[i-1]^T
             p00, p10, p11, p20, p21, p22 = Ld[i - 1, 0], Ld[i - 1, 1], Ld[i - 1, 2], \
                 Ld[i - 1, 3], Ld[i - 1, 4], Ld[i - 1, 5]
             for r in range(3):
-                b0 = off[i - 1, 0, r] + wneg * noff[i - 1, 0, r]
-                b1 = off[i - 1, 1, r] + wneg * noff[i - 1, 1, r]
-                b2 = off[i - 1, 2, r] + wneg * noff[i - 1, 2, r]
+                b0 = off[i - 1, 0, r] + wn * noff[i - 1, 0, r]
+                b1 = off[i - 1, 1, r] + wn * noff[i - 1, 1, r]
+                b2 = off[i - 1, 2, r] + wn * noff[i - 1, 2, r]
                 x0 = b0 / p00
                 x1 = (b1 - x0 * p10) / p11
                 x2 = (b2 - x0 * p20 - x1 * p21) / p22
@@ -459,23 +512,32 @@ def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, out, Ld, Lo, yv):
             s21 -= e0 * c0 + e1 * c1 + e2 * c2
             s22 -= e0 * e0 + e1 * e1 + e2 * e2
         else:
-            Lo[i, :, :] = 0.0
+            for r in range(3):
+                Lo[i, r, 0], Lo[i, r, 1], Lo[i, r, 2] = 0.0, 0.0, 0.0
         # 3x3 Cholesky; not positive definite -> False (NaN fails the tests too)
         if not s00 > 0.0:
-            return False
+            return i
         l00 = math.sqrt(s00)
         l10 = s10 / l00
         l20 = s20 / l00
         d1 = s11 - l10 * l10
         if not d1 > 0.0:
-            return False
+            return i
         l11 = math.sqrt(d1)
         l21 = (s21 - l20 * l10) / l11
         d2 = s22 - l20 * l20 - l21 * l21
         if not d2 > 0.0:
-            return False
+            return i
         Ld[i, 0], Ld[i, 1], Ld[i, 2], Ld[i, 3], Ld[i, 4], Ld[i, 5] = \
             l00, l10, l11, l20, l21, math.sqrt(d2)
+    return -1
+
+
+@njit
+def _substitute(rhs, free, out, Ld, Lo, yv):
+    """Forward and back substitution with the factor of :func:`_factor`: ``out``
+    (N,3) (0 on fixed rows). Returns -1, or the first row with a non-finite value."""
+    n = rhs.shape[0]
     # forward: L y = b
     y0 = y1 = y2 = 0.0
     for i in range(n):
@@ -505,27 +567,25 @@ def _block_solve(diag, off, ndiag, noff, wneg, rhs, free, reg, out, Ld, Lo, yv):
         if not free[i]:
             x0 = x1 = x2 = 0.0
         if not (math.isfinite(x0) and math.isfinite(x1) and math.isfinite(x2)):
-            return False
+            return i
         out[i, 0], out[i, 1], out[i, 2] = x0, x1, x2
-    return True
+    return -1
 
 
 @njit
-def _residual(grad, free, node_scale, adr, res):
-    m = adr.shape[0]
-    n = grad.shape[0]
-    worst = 0.0
-    for k in range(m):
-        stop = adr[k + 1] if k + 1 < m else n
+def _residual(grad, free, node_scale, adr, num, active, res):
+    """res[m] (M,): the largest net force over pretension on a free node of each
+    ``active`` muscle (the others keep theirs)."""
+    for k in range(adr.shape[0]):
+        if not active[k]:
+            continue
         r = 0.0
-        for a in range(adr[k], stop):
+        for a in range(adr[k], adr[k] + num[k]):
             if free[a]:
                 g = math.sqrt(grad[a, 0] ** 2 + grad[a, 1] ** 2 + grad[a, 2] ** 2) / node_scale[a]
                 if g > r:
                     r = g
         res[k] = r
-        worst = max(worst, r)
-    return worst
 
 
 @njit
@@ -533,100 +593,219 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
              h, y, x_prev, u_prev,
              rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
              pair_field, pair_seg, node_scale, adr, tol, max_iter, reg0):
-    """Newton minimisation of the line energy over the ``free`` nodes, with a
-    backtracking (Armijo) line search on the total energy.
+    """Newton minimisation of the line energy over the ``free`` nodes, muscle by
+    muscle, with a backtracking (Armijo) line search on each muscle's energy.
 
     x0 (N,3) start, fixed nodes already in place; ``h > 0`` adds the backward-Euler
     inertia ``y = x_n + h v_n`` and the dampers along ``u_prev``. Each step solves
     the exact Hessian if it is positive definite, else the smallest shift of a few
     fractions of its largest negative curvature that makes it so, else the projected
-    (PSD) Hessian; a refused step raises the regularisation ``reg0`` tenfold.
-    Stops when the largest net force on a free node over its muscle's pretension
-    is at most ``tol``, or after ``max_iter`` steps.
+    (PSD) Hessian; a refused step raises the muscle's regularisation (from ``reg0``)
+    tenfold. A muscle stops when the largest net force on one of its free nodes over
+    its pretension is at most ``tol``, or after ``max_iter`` steps.
 
-    Returns (x (N,3), iterations, residual per muscle (M,)); never non-finite x
-    (a step that would give it is refused)."""
+    Returns (x (N,3), iterations (the most of a muscle), residual per muscle (M,));
+    never non-finite x (a step that would give it is refused)."""
     n = x0.shape[0]
+    m_count = adr.shape[0]
+    num = np.empty(m_count, dtype=np.intp)
+    node_muscle = np.empty(n, dtype=np.intp)
+    for k in range(m_count):
+        stop = adr[k + 1] if k + 1 < m_count else n
+        num[k] = stop - adr[k]
+        for a in range(adr[k], stop):
+            node_muscle[a] = k
     x = x0.copy()
-    g1, d1, o1 = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))
-    nd1, no1 = np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))
-    g2, d2, o2 = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))
-    nd2, no2 = np.zeros((n, 3, 3)), np.zeros((max(n - 1, 0), 3, 3))
-    dx = np.zeros((n, 3))
-    trial = np.empty((n, 3))
-    res = np.zeros(adr.shape[0])
-    scratch = np.empty(SCRATCH)
-    energy, neg = _terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y,
-                         x_prev, u_prev, rot, centre, radii, shape, repel, strength, influence,
-                         scale, reach, minor, pair_field, pair_seg, g1, d1, o1, nd1, no1,
-                         scratch)
-    worst = _residual(g1, free, node_scale, adr, res)
-    reg = reg0
+    res = np.zeros(m_count)
+    it = _minimise(x, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
+                   h, y, x_prev, u_prev, rot, centre, radii, shape, repel, strength, influence,
+                   scale, reach, minor, pair_field, pair_seg, node_scale, adr, num, node_muscle,
+                   tol, max_iter, reg0, res, *_workspace(n, m_count))
+    return x, it, res
+
+
+@njit
+def _workspace(n, m_count):
+    """The work arrays of :func:`_minimise` for n nodes and m_count muscles, in its
+    argument order: per muscle active, searching (bool), e1, e2, slope, alpha, reg,
+    nu (largest negative curvature), wneg, shift, stage (int: the shift tried); per
+    node free_eff; trial (N,3); g1 (N,3), d1 (N,3,3), o1 (N-1,3,3), nd1, no1 and
+    the same for the line search's trial (2); dx, rhs (N,3); the Cholesky's wl
+    (N,6), wo (N,3,3), wy (N,3); scratch (SCRATCH,)."""
+    k = max(n - 1, 0)
+    return (np.zeros(m_count, dtype=np.bool_), np.zeros(m_count, dtype=np.bool_),
+            np.zeros(m_count), np.zeros(m_count), np.zeros(m_count), np.zeros(m_count),
+            np.zeros(m_count), np.zeros(m_count), np.zeros(m_count), np.zeros(m_count),
+            np.zeros(m_count, dtype=np.intp), np.zeros(n, dtype=np.bool_), np.zeros((n, 3)),
+            np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((k, 3, 3)), np.zeros((n, 3, 3)),
+            np.zeros((k, 3, 3)),
+            np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((k, 3, 3)), np.zeros((n, 3, 3)),
+            np.zeros((k, 3, 3)),
+            np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 6)), np.zeros((n, 3, 3)),
+            np.zeros((n, 3)), np.zeros(SCRATCH))
+
+
+@njit
+def _minimise(x, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
+              h, y, x_prev, u_prev,
+              rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
+              pair_field, pair_seg, node_scale, adr, num, node_muscle, tol, max_iter, reg0,
+              res, active, searching, e1, e2, slope, alpha, reg, nu, wneg, shift, stage,
+              free_eff, trial,
+              g1, d1, o1, nd1, no1, g2, d2, o2, nd2, no2, dx, rhs, wl, wo, wy, scratch):
+    """:func:`minimise` in place: ``x`` (N,3) is the start and receives the result,
+    ``res`` (M,) the residuals; the work arrays after it as :func:`_workspace`
+    gives them (nothing is allocated here).
+
+    The muscles share nothing, so each is a minimisation of its own, but all are
+    stepped together: one energy evaluation and one block solve per Newton step for
+    the whole scene, over the muscles still above the tolerance (``active``); a
+    muscle that has converged is held fixed and costs nothing more. Each muscle has
+    its own line search (its own step fraction) and regularisation, so its path is
+    that of a solve of that muscle alone. Returns the iterations of the muscle that
+    needed the most."""
+    n = x.shape[0]
+    m_count = adr.shape[0]
+    for k in range(m_count):
+        active[k] = True
+        reg[k] = reg0
+    _terms(x, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y, x_prev,
+           u_prev, rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
+           pair_field, pair_seg, g1, d1, o1, nd1, no1, scratch, node_muscle, active, e1)
+    _residual(g1, free, node_scale, adr, num, active, res)
+    n_active = 0
+    for k in range(m_count):
+        active[k] = res[k] > tol
+        n_active += active[k]
+    n_shifts = len(SHIFTS)
     it = 0
-    rhs = np.empty((n, 3))
-    wl, wo, wy = np.empty((n, 6)), np.zeros((n, 3, 3)), np.empty((n, 3))
-    while it < max_iter and worst > tol:
+    while it < max_iter and n_active > 0:
         it += 1
+        for k in range(m_count):
+            nu[k] = 0.0
         for a in range(n):
-            for i in range(3):
-                rhs[a, i] = -g1[a, i]
-        ok = False
-        if neg:
-            # the exact Hessian if it is definite; else the smallest of a few shifts
-            # (fractions of the largest negative curvature) that makes it so -- keeps
-            # most of the curvature where a single node's lateral instability would
-            # otherwise throw all of it away
-            nu = 0.0
-            for a in range(n):
+            free_eff[a] = free[a] and active[node_muscle[a]]
+            if free_eff[a]:
                 for i in range(3):
-                    nu = max(nu, -nd1[a, i, i])
-            for share in SHIFTS:
-                ok = _block_solve(d1, o1, nd1, no1, 1.0, rhs, free, reg + share * nu, dx,
-                                  wl, wo, wy)
-                if ok:
+                    rhs[a, i] = -g1[a, i]
+                    if nd1[a, i, i] < 0.0:
+                        nu[node_muscle[a]] = max(nu[node_muscle[a]], -nd1[a, i, i])
+            else:
+                for i in range(3):
+                    rhs[a, i] = 0.0
+        # each muscle: the exact Hessian if it is definite; else the smallest of a few
+        # shifts (fractions of its largest negative curvature) that makes it so --
+        # keeps most of the curvature where a single node's lateral instability would
+        # otherwise throw all of it away; else the projected (PSD) Hessian; else more
+        # regularisation. The solve says which muscle failed; only that one moves on.
+        for k in range(m_count):
+            stage[k] = 0 if nu[k] > 0.0 else n_shifts
+        for k in range(m_count):
+            wneg[k] = 1.0 if stage[k] < n_shifts else 0.0
+            shift[k] = SHIFTS[stage[k]] * nu[k] if stage[k] < n_shifts else 0.0
+        start = 0
+        tries = 0
+        while True:
+            tries += 1
+            # the muscles are not coupled: after a failure, refactor from the first
+            # row of the muscle that failed, keeping the rows before it
+            row = _factor(d1, o1, nd1, no1, wneg, free_eff, reg, node_muscle, shift, wl, wo,
+                          start)
+            if row < 0:
+                row = _substitute(rhs, free_eff, dx, wl, wo, wy)
+                if row < 0:
                     break
-        if not ok:
-            ok = _block_solve(d1, o1, nd1, no1, 0.0, rhs, free, reg, dx, wl, wo, wy)
-        if not ok:
-            reg *= REG_GROWTH
-            if reg > REG_MAX:
-                break
-            continue
-        slope = 0.0
+            k = node_muscle[row]
+            start = adr[k]
+            if stage[k] < n_shifts:
+                stage[k] += 1
+                wneg[k] = 1.0 if stage[k] < n_shifts else 0.0
+                shift[k] = SHIFTS[stage[k]] * nu[k] if stage[k] < n_shifts else 0.0
+                continue
+            reg[k] = max(reg[k], 1e-12) * REG_GROWTH
+            # gives up (held where it is, residual kept) past REG_MAX, or on a system so
+            # broken that even that is not reached (NaN): a bounded number of tries
+            if not reg[k] <= REG_MAX or tries > 100 * m_count:
+                active[k] = False
+                for a in range(adr[k], adr[k] + num[k]):
+                    free_eff[a] = False
+                    for i in range(3):
+                        rhs[a, i] = 0.0
+        n_active = 0
+        for k in range(m_count):
+            n_active += active[k]
+        if n_active == 0:
+            break
+        for k in range(m_count):
+            slope[k] = 0.0
+            alpha[k] = 1.0
+            searching[k] = active[k]
         for a in range(n):
-            for i in range(3):
-                slope += g1[a, i] * dx[a, i]
-        alpha = 1.0
-        accepted = False
-        e_new = 0.0
-        neg_new = False
+            k = node_muscle[a]
+            if active[k]:
+                slope[k] += g1[a, 0] * dx[a, 0] + g1[a, 1] * dx[a, 1] + g1[a, 2] * dx[a, 2]
         for _ in range(LINE_SEARCH_STEPS):
             for a in range(n):
-                for i in range(3):
-                    trial[a, i] = x[a, i] + alpha * dx[a, i]
-            e_new, neg_new = _terms(trial, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor,
-                                    gravity, h, y, x_prev, u_prev, rot, centre, radii, shape,
-                                    repel, strength, influence, scale, reach, minor,
-                                    pair_field, pair_seg, g2, d2, o2, nd2, no2, scratch)
-            if math.isfinite(e_new) and e_new <= energy + ARMIJO * alpha * slope \
-                    + 1e-12 * abs(energy):
-                accepted = True
+                if searching[node_muscle[a]]:
+                    al = alpha[node_muscle[a]]
+                    for i in range(3):
+                        trial[a, i] = x[a, i] + al * dx[a, i]
+            _terms(trial, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y,
+                   x_prev, u_prev, rot, centre, radii, shape, repel, strength, influence,
+                   scale, reach, minor, pair_field, pair_seg, g2, d2, o2, nd2, no2, scratch,
+                   node_muscle, searching, e2)
+            left = 0
+            for k in range(m_count):
+                if not searching[k]:
+                    continue
+                if math.isfinite(e2[k]) and e2[k] <= e1[k] + ARMIJO * alpha[k] * slope[k] \
+                        + 1e-12 * abs(e1[k]):
+                    searching[k] = False          # accepted: take the trial
+                    _accept(k, adr, num, x, trial, g1, g2, d1, d2, o1, o2, nd1, nd2, no1, no2)
+                    e1[k] = e2[k]
+                else:
+                    alpha[k] *= 0.5
+                    left += 1
+            if left == 0:
                 break
-            alpha *= 0.5
-        if not accepted:
-            reg *= REG_GROWTH
-            if reg > REG_MAX:
-                break
-            continue
-        x, trial = trial, x
-        g1, g2 = g2, g1
-        d1, d2 = d2, d1
-        o1, o2 = o2, o1
-        nd1, nd2 = nd2, nd1
-        no1, no2 = no2, no1
-        energy, neg = e_new, neg_new
-        worst = _residual(g1, free, node_scale, adr, res)
-    return x, it, res
+        _residual(g1, free, node_scale, adr, num, active, res)
+        for k in range(m_count):
+            if active[k] and res[k] <= tol:
+                active[k] = False
+        # a muscle whose step was refused regularises more and tries again
+        n_active = _regularise_more(active, searching, reg, m_count)
+    return it
+
+
+@njit
+def _regularise_more(active, refused, reg, m_count):
+    """Raise the regularisation of the active muscles whose step was ``refused``
+    tenfold; a muscle past REG_MAX stops (its residual says how far it got).
+    Returns the number of muscles still active."""
+    n_active = 0
+    for k in range(m_count):
+        if active[k] and refused[k]:
+            reg[k] = max(reg[k], 1e-12) * REG_GROWTH
+            if not reg[k] <= REG_MAX:
+                active[k] = False
+        n_active += active[k]
+    return n_active
+
+
+@njit
+def _accept(k, adr, num, x, trial, g1, g2, d1, d2, o1, o2, nd1, nd2, no1, no2):
+    """Muscle k takes its trial: positions, gradient and Hessian blocks (2 -> 1)."""
+    a0, a1 = adr[k], adr[k] + num[k]
+    for a in range(a0, a1):
+        for i in range(3):
+            x[a, i] = trial[a, i]
+            g1[a, i] = g2[a, i]
+            for j in range(3):
+                d1[a, i, j] = d2[a, i, j]
+                nd1[a, i, j] = nd2[a, i, j]
+                if a < a1 - 1:
+                    o1[a, i, j] = o2[a, i, j]
+                    no1[a, i, j] = no2[a, i, j]
 
 
 @njit
@@ -738,10 +917,14 @@ def pose_fields(bone_T, field_bone, field_local, rot, centre):
 @njit
 def all_finite_within(a, bound):
     """True if every entry of ``a`` is finite and below ``bound`` in magnitude."""
-    for v in a.ravel():
-        if not (abs(v) < bound):          # False for NaN too
-            return False
-    return True
+    flat = a.ravel()
+    bad = 0
+    for i in range(flat.shape[0]):        # no early exit: the loop vectorises (4x faster
+        bad += not (abs(flat[i]) < bound)  # on a mesh's vertices); False for NaN too
+    return bad == 0
+
+
+POSTURE_START, FROM_LAST, DYNAMIC_STEPS, WARM_START = 0, 1, 2, 3   # line_update start codes
 
 
 @njit
@@ -749,10 +932,10 @@ def line_update(
         # skeleton (J joints in topological order, B bones)
         j_origin, j_axis, j_kind, j_parent, j_child, j_src, j_mul, j_off, root,
         # predefined behaviours (P node-bone pairs)
-        pair_node, pair_bone, pair_weight, pair_local,
+        pair_node, pair_bone, pair_weight, pair_local, rest_local,
         # chain (N nodes, N-1 segments, M muscles)
         seg_k, seg_ell, seg_delta, seg_c, seg_real, rest_seg, mass, anchor, gravity,
-        node_scale, adr, num,
+        node_scale, adr, num, node_muscle, wraps,
         # fields (F fields, Q candidate field-segment pairs)
         f_bone, f_local, radii, shape, repel, strength, influence, scale, reach, minor,
         pair_field, pair_seg,
@@ -764,15 +947,28 @@ def line_update(
     """One posture of a whole scene: forward kinematics, carried nodes, field poses,
     the relaxation and the per-segment and per-muscle figures, in one call.
 
-    start : 0 quasi-static, warm start: the last equilibrium moved by the motion of
-    the predefined positions since ``pred_prev``; 1 quasi-static from ``x_prev`` (after a reset); 2 dynamic,
-    ``n_steps`` backward-Euler steps of ``h`` s with the predefined positions
-    interpolated linearly from ``pred_prev`` (0 steps: dynamic nodes stay put).
+    start (quasi-static, velocities out zero):
+      POSTURE_START (0): a start that depends on the posture only -- for a muscle a
+        field acts on (``wraps``), the relaxed rest line carried by the bones
+        (``rest_local`` (P,3): each pair's node of the relaxed rest line in the
+        pair's bone frame, blended like the predefined positions); for any other
+        muscle, whose energy is convex and so has one minimum whatever the start,
+        the last equilibrium moved by its predefined positions (fewer iterations,
+        same result);
+      FROM_LAST (1): from ``x_prev`` as it is (the rest relaxation at compile time);
+      WARM_START (3): every muscle from the last equilibrium moved by the motion of
+        the predefined positions since ``pred_prev`` (history dependent where a
+        muscle has several equilibria);
+    DYNAMIC_STEPS (2): ``n_steps`` backward-Euler steps of ``h`` s with the predefined
+      positions interpolated linearly from ``pred_prev`` (0 steps: dynamic nodes stay
+      put).
+    Every solve is per muscle (:func:`_minimise`).
     Outputs (written): bones (B,4,4); x_out, v_out, pred_out (N,3); seg_len,
     elong (N-1,) (length over relaxed rest length); lengths (M,); res (M,) the
     residual per muscle (dynamic mode: the worst over the internal steps, so an
     unconverged step is never hidden by a converged last one).
-    Returns (iterations, ok): ok is False -- and the outputs meaningless -- when the
+    Returns (iterations, ok): iterations the largest of a muscle (summed over
+    internal steps); ok is False -- and the outputs meaningless -- when the
     posture puts a predefined node beyond MAX_COORDINATE or gives a non-finite
     number anywhere.
     """
@@ -796,7 +992,9 @@ def line_update(
     iterations = 0
     for k in range(res.shape[0]):
         res[k] = 0.0
-    if start == 2:
+    r = np.zeros(res.shape[0])
+    work = _workspace(n, adr.shape[0])
+    if start == DYNAMIC_STEPS:
         # dynamic: fixed internal steps; non-dynamic nodes follow their behaviour and
         # keep its velocity, so a node switched to dynamic carries on smoothly
         xp = x_prev.copy()
@@ -805,6 +1003,8 @@ def line_update(
         p = np.empty((n, 3))
         y = np.empty((n, 3))
         u_prev = np.empty((max(n - 1, 0), 3))
+        x0 = np.empty((n, 3))
+        xs = np.empty((n, 3))
         for step in range(1, n_steps + 1):
             a = step / n_steps
             for i in range(n):
@@ -817,21 +1017,23 @@ def line_update(
                 d2 = xp[sgm + 1, 2] - xp[sgm, 2]
                 ln = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2 + SEG_EPS * SEG_EPS)
                 u_prev[sgm, 0], u_prev[sgm, 1], u_prev[sgm, 2] = d0 / ln, d1 / ln, d2 / ln
-            x0 = np.empty((n, 3))
             for i in range(n):
                 for c in range(3):
                     x0[i, c] = y[i, c] if dynamic[i] else p[i, c]
-            xs, it, r = minimise(x0, dynamic, p, seg_k, seg_ell, seg_delta, seg_c, mass, anchor,
-                                 gravity, h, y, xp, u_prev, rot, centre, radii, shape, repel,
-                                 strength, influence, scale, reach, minor, pair_field,
-                                 pair_seg, node_scale, adr, tol, max_iter, reg0)
-            iterations += it
+            for i in range(n):
+                for c in range(3):
+                    xs[i, c] = x0[i, c]
+            iterations += _minimise(
+                xs, dynamic, p, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y,
+                xp, u_prev, rot, centre, radii, shape, repel, strength, influence, scale,
+                reach, minor, pair_field, pair_seg, node_scale, adr, num, node_muscle, tol,
+                max_iter, reg0, r, *work)
             for i in range(n):
                 for c in range(3):
                     vp[i, c] = (xs[i, c] - xp[i, c]) / h if dynamic[i] \
                         else (p[i, c] - p_before[i, c]) / h
                     p_before[i, c] = p[i, c]
-            xp = xs
+            xp, xs = xs, xp
             for k in range(res.shape[0]):       # the worst over the internal steps
                 res[k] = max(res[k], r[k])
         for i in range(n):
@@ -840,27 +1042,33 @@ def line_update(
                 v_out[i, c] = vp[i, c]
     else:
         x0 = np.empty((n, 3))
-        for i in range(n):
-            for c in range(3):
-                if not dynamic[i]:
-                    x0[i, c] = pred_out[i, c]
-                elif start == 0:
-                    x0[i, c] = x_prev[i, c] + (pred_out[i, c] - pred_prev[i, c])
-                else:
-                    x0[i, c] = x_prev[i, c]
+        if start == POSTURE_START:
+            carry_nodes(bones, pair_node, pair_bone, pair_weight, rest_local, x0)
+        for m in range(adr.shape[0]):
+            canonical = start == POSTURE_START and wraps[m]
+            for i in range(adr[m], adr[m] + num[m]):
+                for c in range(3):
+                    if not dynamic[i]:
+                        x0[i, c] = pred_out[i, c]
+                    elif canonical:
+                        pass                    # the carried rest line, written above
+                    elif start == FROM_LAST:
+                        x0[i, c] = x_prev[i, c]
+                    else:
+                        x0[i, c] = x_prev[i, c] + (pred_out[i, c] - pred_prev[i, c])
         empty = np.zeros((n, 3))
         empty_u = np.zeros((max(n - 1, 0), 3))
-        xs, iterations, r = minimise(x0, dynamic, pred_out, seg_k, seg_ell, seg_delta, seg_c,
-                                     mass, anchor, gravity, 0.0, empty, empty, empty_u, rot,
-                                     centre, radii, shape, repel, strength, influence, scale,
-                                     reach, minor, pair_field, pair_seg, node_scale, adr, tol,
-                                     max_iter, reg0)
         for i in range(n):
             for c in range(3):
-                x_out[i, c] = xs[i, c]
+                x_out[i, c] = x0[i, c]
+        iterations = _minimise(
+            x_out, dynamic, pred_out, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity,
+            0.0, empty, empty, empty_u, rot, centre, radii, shape, repel, strength, influence,
+            scale, reach, minor, pair_field, pair_seg, node_scale, adr, num, node_muscle, tol,
+            max_iter, reg0, res, *work)
+        for i in range(n):
+            for c in range(3):
                 v_out[i, c] = 0.0
-        for k in range(res.shape[0]):
-            res[k] = r[k]
     # per-segment length and elongation, per-muscle length
     for sgm in range(n - 1):
         d0 = x_out[sgm + 1, 0] - x_out[sgm, 0]
