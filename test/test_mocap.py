@@ -32,7 +32,11 @@ def test_round_trip_angles_bvh_bag_angles(tmp_path, storage):
 
 def test_bag_from_a_clip_gives_the_muscle_lengths_of_the_same_angles_live(tmp_path):
     """The end-to-end target: clip -> bvh2bag -> every message of the bag through a scene
-    gives the lengths that the same angles sent to a scene live give, to 1e-9 m."""
+    gives the lengths that the same clip's angles sent to a scene live (what play-bvh
+    sends) give, to 1e-9 m; and, against the angles the clip was written from (which
+    come back to within 1e-14 rad), lengths within the solver's tolerance: a quasi-static
+    solve stops once its residual is below the tolerance, so inputs 1e-14 rad apart may
+    stop an iteration apart, a few micrometres."""
     from muscle_ros.scene import Scene
     n = 60
     ang = smooth_arm_angles(n, phase=0.4)
@@ -40,16 +44,20 @@ def test_bag_from_a_clip_gives_the_muscle_lengths_of_the_same_angles_live(tmp_pa
     bag = tmp_path / "bag"
     bvh_to_bag(clip, MIXAMO_MAP, bag)
     stamps, names, pos = read_joint_states(bag)
-    from_bag, live = Scene.from_file(BUNDLED), Scene.from_file(BUNDLED)
-    worst = 0.0
+    sent = clip_joint_states(clip, MIXAMO_MAP)
+    from_bag, live, written = (Scene.from_file(BUNDLED) for _ in range(3))
+    worst = worst_written = 0.0
     for k in range(n):
         a = from_bag.update(dict(zip(names, pos[k])), t=stamps[k] * 1e-9, meshes=False)
-        b = live.update({j: v[k] for j, v in ang.items()}, t=k / 30, meshes=False)
-        la = np.array([m.length for m in a])
-        lb = np.array([m.length for m in b])
+        b = live.update(dict(zip(sent.names, sent.positions[k])), t=sent.times[k],
+                        meshes=False)
+        c = written.update({j: v[k] for j, v in ang.items()}, t=k / 30, meshes=False)
+        la, lb, lc = (np.array([m.length for m in r]) for r in (a, b, c))
         assert np.isfinite(la).all()
         worst = max(worst, float(np.abs(la - lb).max()))
+        worst_written = max(worst_written, float(np.abs(la - lc).max()))
     assert worst < 1e-9, worst
+    assert worst_written < 2e-5, worst_written
 
 
 @pytest.mark.skipif(not SAMPLE_CLIP.is_file(), reason=f"sample clip not found at {SAMPLE_CLIP}")
