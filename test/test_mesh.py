@@ -300,7 +300,9 @@ def test_bend_90_degrees():
     print("\nvolume change at a 90 deg bend (two-plane binding alone, e = 1): "
           + "  ".join(f"{r} {100 * o:+.3f} %" for r, o in out.items()))
     assert out["volume"] == pytest.approx(out["paper"], abs=1e-12)   # e = 1: no scaling
-    assert out["volume"] < -0.005                  # the two-plane interpolation loses volume
+    # the linear blend of the two frames lost 1.2 % here; blending the radial part at its
+    # rest length loses a few hundredths of a per cent
+    assert -0.001 < out["volume"] < 0.0
     assert abs(out["exact"]) < 1e-3
 
 
@@ -459,8 +461,8 @@ def ref_vertex_e(s, x, e, kind):
 
 
 def ref_deform(mm_inputs, x_post, f_post, e, rule, kind):
-    """Per-vertex loops: bind at rest, interpolate, scale; exact rule by secant on a
-    loop-computed volume."""
+    """Per-vertex loops: bind at rest, interpolate (the radial part at its rest length),
+    scale; exact rule by secant on a loop-computed volume."""
     rest_x, rest_f, meshes, adr, num, tendon = mm_inputs
     out = []
     for (v, t), a, n in zip(meshes, adr, num):
@@ -476,7 +478,13 @@ def ref_deform(mm_inputs, x_post, f_post, e, rule, kind):
             k = 1.0 if tendon[a + j] else (math.sqrt(ev) if rule == "paper"
                                             else 1.0 / math.sqrt(ev))
             ax = (1 - w) * (xp[j] + fp[j][:, 2] * la[2]) + w * (xp[j + 1] + fp[j + 1][:, 2] * lb[2])
-            rad = k * ((1 - w) * (fp[j][:, :2] @ la[:2]) + w * (fp[j + 1][:, :2] @ lb[:2]))
+            rad = (1 - w) * (fp[j][:, :2] @ la[:2]) + w * (fp[j + 1][:, :2] @ lb[:2])
+            # the blended radial part keeps its rest length (the blend with the rest frames)
+            rest_len = np.linalg.norm((1 - w) * (fr[j][:, :2] @ la[:2])
+                                      + w * (fr[j + 1][:, :2] @ lb[:2]))
+            if np.linalg.norm(rad) > 1e-9 * rest_len:
+                rad = rad * (rest_len / np.linalg.norm(rad))
+            rad = k * rad
             parts.append((ax, rad, bool(tendon[a + j])))
 
         def build(lam):

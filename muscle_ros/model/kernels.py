@@ -879,15 +879,26 @@ def line_update(
 
 
 @njit
-def deform_vertices(x, frames, bind_node, bind_weight, bind_local, k, vert_param, axial,
-                    radial, out, parts):
+def deform_vertices(x, frames, bind_node, bind_weight, bind_local, rest_radial, k, vert_param,
+                    axial, radial, out, parts):
     """Mesh vertices (V,3) from node positions x (N,3) and frames (N,3,3) (columns X, Y,
-    Z): ``v = (1 - w)(x_a + F_a S p_a) + w (x_b + F_b S p_b)``, ``S = diag(k, k, 1)``.
+    Z): ``v = A + k R`` with the axial part ``A = (1 - w)(x_a + Z_a pz_a) + w (x_b + Z_b pz_b)``
+    and the radial part ``R`` the blend ``(1 - w) F_a pxy_a + w F_b pxy_b`` scaled back to
+    its rest length ``rest_radial`` (V,) m.
+
+    The blend of two vectors turned relative to each other by an angle phi is shorter
+    than either (by cos(phi / 2) half-way): linear blending of frames that twist or
+    bend collapses the cross-section (the "candy wrapper"; a segment twisted by 77
+    degrees loses a quarter of its volume). Keeping the blend's direction and the rest
+    length makes it a normalised interpolation of the rotation instead; at rest the
+    factor is exactly 1. Blends shorter than 1e-9 of their rest length (the two
+    vectors opposite, a half-turn between adjacent frames) are left as they are.
 
     bind_node (V,2), bind_weight (V,), bind_local (V,2,3) from the binding; k (U,) the
-    radial factor of each vertex parameter, vert_param (V,) the vertex's parameter. With ``parts`` also writes the axial part (k = 0) and the radial
-    part (the coefficient of k) to ``axial``/``radial`` (V,3), which the exact-volume
-    rule needs. Returns False if a vertex is not finite."""
+    radial factor of each vertex parameter, vert_param (V,) the vertex's parameter.
+    With ``parts`` also writes the axial part (k = 0) and the radial part (the
+    coefficient of k) to ``axial``/``radial`` (V,3), which the exact-volume rule
+    needs. Returns False if a vertex is not finite."""
     ok = True
     for v in range(bind_node.shape[0]):
         a = bind_node[v, 0]
@@ -897,10 +908,20 @@ def deform_vertices(x, frames, bind_node, bind_weight, bind_local, k, vert_param
         ax_, ay_, az_ = bind_local[v, 0, 0], bind_local[v, 0, 1], bind_local[v, 0, 2]
         bx_, by_, bz_ = bind_local[v, 1, 0], bind_local[v, 1, 1], bind_local[v, 1, 2]
         kv = k[vert_param[v]]
+        r0 = wa * (frames[a, 0, 0] * ax_ + frames[a, 0, 1] * ay_) \
+            + wb * (frames[b, 0, 0] * bx_ + frames[b, 0, 1] * by_)
+        r1 = wa * (frames[a, 1, 0] * ax_ + frames[a, 1, 1] * ay_) \
+            + wb * (frames[b, 1, 0] * bx_ + frames[b, 1, 1] * by_)
+        r2 = wa * (frames[a, 2, 0] * ax_ + frames[a, 2, 1] * ay_) \
+            + wb * (frames[b, 2, 0] * bx_ + frames[b, 2, 1] * by_)
+        rn = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+        L0 = rest_radial[v]
+        if rn > 1e-9 * L0:
+            g = L0 / rn
+            r0, r1, r2 = r0 * g, r1 * g, r2 * g
         for c in range(3):
             ax = wa * (x[a, c] + frames[a, c, 2] * az_) + wb * (x[b, c] + frames[b, c, 2] * bz_)
-            rd = wa * (frames[a, c, 0] * ax_ + frames[a, c, 1] * ay_) \
-                + wb * (frames[b, c, 0] * bx_ + frames[b, c, 1] * by_)
+            rd = r0 if c == 0 else (r1 if c == 1 else r2)
             val = ax + kv * rd
             out[v, c] = val
             if parts:
@@ -1161,3 +1182,52 @@ def frames_from_axes(R, u, seg_len, z, adr, num, end_node, end_bone, end_local, 
             frames[j, 1, 1] = zz2 * o0 - zz0 * o2
             frames[j, 2, 1] = zz0 * o1 - zz1 * o0
             frames[j, 0, 2], frames[j, 1, 2], frames[j, 2, 2] = zz0, zz1, zz2
+
+
+@njit
+def path_twist(j_origin, j_axis, j_kind, j_parent, j_child, j_src, j_mul, j_off, root,
+               pair_node, pair_bone, pair_weight, pair_local,
+               seg_real, seg_first, seg_last, node_bone, seg_ref_local, in_seg, out_seg,
+               node_ref_local, adr, num, end_node, end_bone, end_local, method,
+               n_bones, q0, q, samples, twist0, out):
+    """The twist (M,) rad of each muscle's *carried* line (every node at its
+    predefined position) continued along the straight joint-space path from ``q0``
+    to ``q`` in ``samples`` equal steps, each step's twist taken within pi of the
+    last, from ``twist0`` (M,) at ``q0``. A function of ``q`` alone: the reference
+    about which the frames take the actual line's twist (see frames.py)."""
+    n = in_seg.shape[0]
+    nb = n_bones
+    qj = np.empty(j_src.shape[0])
+    bones = np.empty((nb, 4, 4))
+    R = np.empty((nb, 3, 3))
+    x = np.empty((n, 3))
+    u = np.empty((n, 3))
+    seg_len = np.empty(max(n - 1, 0))
+    z = np.empty((n, 3))
+    m_count = adr.shape[0]
+    xe = np.empty((2 * m_count, 3))
+    frames = np.empty((n, 3, 3))
+    tw = np.empty(m_count)
+    ref = twist0.copy()
+    dummy = np.zeros((2 * m_count, 3, 2))
+    qk = np.empty(q.shape[0])
+    for k in range(1, samples + 1):
+        f = k / samples
+        for i in range(q.shape[0]):
+            qk[i] = q0[i] + f * (q[i] - q0[i])
+        joint_values(qk, j_src, j_mul, j_off, qj)
+        forward_kinematics(j_origin, j_axis, j_kind, j_parent, j_child, qj, root, bones)
+        for b in range(nb):
+            for i in range(3):
+                for c in range(3):
+                    R[b, i, c] = bones[b, i, c]
+        carry_nodes(bones, pair_node, pair_bone, pair_weight, pair_local, x)
+        frame_axes(x, R, seg_real, seg_first, seg_last, node_bone, seg_ref_local, in_seg,
+                   out_seg, node_ref_local, u, seg_len, z)
+        frames_from_axes(R, u, seg_len, z, adr, num, end_node, end_bone, end_local, method,
+                         ref, False, dummy, xe, frames, tw)
+        for m in range(m_count):
+            ref[m] = tw[m]
+    for m in range(m_count):
+        out[m] = ref[m]
+    return out

@@ -283,6 +283,8 @@ class MeshModel:
     bind_node : (V, 2) int         node pair (a, a + 1)
     bind_weight : (V,) float       weight of the second node
     bind_local : (V, 2, 3) m       coordinates in both rest frames
+    bind_radial : (V,) m           length of the vertex's radial part at rest (the
+                                   blended radial part keeps it, see deform_meshes)
     vert_s : (V,) m                rest arc length of the vertex's place on its line
     vert_tendon : (V,) bool        bound to a tendon segment (never scaled)
     vert_param : (V,) int          the vertex's parameter
@@ -308,6 +310,7 @@ class MeshModel:
     bind_node: np.ndarray
     bind_weight: np.ndarray
     bind_local: np.ndarray
+    bind_radial: np.ndarray
     vert_s: np.ndarray
     vert_tendon: np.ndarray
     vert_param: np.ndarray
@@ -490,13 +493,24 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
                    tri_num=np.array(tri_num, dtype=np.intp), rest_vertices=rest_v,
                    triangles=triangles, tri_t=np.ascontiguousarray(triangles.T),
                    vert_muscle=cat(vm, (0,), np.intp), tri_muscle=cat(tm, (0,), np.int32),
-                   bind_node=bind_node, bind_weight=w, bind_local=loc, vert_s=cat(v_s, (0,)),
+                   bind_node=bind_node, bind_weight=w, bind_local=loc,
+                   bind_radial=_rest_radial(fr, bind_node, w, loc), vert_s=cat(v_s, (0,)),
                    vert_tendon=cat(v_tend, (0,), bool), vert_param=cat(v_par, (0,), np.int32),
                    param_s=cat(p_s, (0,)), param_tendon=cat(p_tend, (0,), bool),
                    param_muscle=cat(p_mus, (0,), np.intp), spline=ops,
                    spline_kind=spline, closed=np.array(closed, dtype=bool),
                    rest_volume=np.zeros(m_count))
     return replace(mm, rest_volume=volumes(mm, rest_v))
+
+
+def _rest_radial(frames, bind_node, w, local):
+    """(V,) m: length of each vertex's blended radial part at rest,
+    ``|(1 - w) F_a pxy_a + w F_b pxy_b|`` with the rest frames."""
+    if len(w) == 0:
+        return np.zeros(0)
+    ra = np.einsum("vij,vj->vi", frames[bind_node[:, 0], :, :2], local[:, 0, :2])
+    rb = np.einsum("vij,vj->vi", frames[bind_node[:, 1], :, :2], local[:, 1, :2])
+    return np.linalg.norm((1.0 - w)[:, None] * ra + w[:, None] * rb, axis=1)
 
 
 # ----------------------------------------------------------------------------
@@ -550,7 +564,8 @@ def _deform(mm, x, frames, k, parts=False):
     axial, radial = (np.empty((V, 3)), np.empty((V, 3))) if parts else (out, out)
     kernels.deform_vertices(np.ascontiguousarray(x, dtype=np.float64),
                             np.ascontiguousarray(frames, dtype=np.float64), mm.bind_node,
-                            mm.bind_weight, mm.bind_local, k, mm.vert_param, axial, radial, out,
+                            mm.bind_weight, mm.bind_local, mm.bind_radial, k, mm.vert_param,
+                            axial, radial, out,
                             parts)
     return (out, axial, radial) if parts else (out, None, None)
 
