@@ -7,11 +7,10 @@ before an update restores the state exactly.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .frames import FrameState
 from .options import Options
 
 
@@ -28,7 +27,6 @@ class Data:
     t0, h, steps        dynamic mode's internal clock: ``steps`` steps of ``h`` s since ``t0``
     q_last : (J,)       joint values of the last result (None: recompute the next posture)
     last : UpdateResult the last result; last_options: the options it was computed with
-    frames : FrameState what the frames carry from one posture to the next
     """
 
     q: np.ndarray
@@ -44,17 +42,15 @@ class Data:
     q_last: np.ndarray | None = None
     last: object = None
     last_options: Options | None = None
-    frames: FrameState = field(default_factory=FrameState)
 
     def copy(self) -> "Data":
         """A snapshot: later updates of either leave the other as it is."""
-        return replace(self, frames=replace(self.frames))
+        return replace(self)
 
     def restore(self, snapshot: "Data") -> None:
         """Make this state equal to ``snapshot`` (from :meth:`copy`)."""
         for name in self.__dataclass_fields__:
             setattr(self, name, getattr(snapshot, name))
-        self.frames = replace(snapshot.frames)
 
     def invalidate(self) -> None:
         """Recompute the next posture even if it equals the last one."""

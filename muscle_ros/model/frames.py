@@ -91,6 +91,7 @@ from .kernels import (ANTI_EPS, END_FREE, END_TRACK, FOLD_EPS,  # noqa: F401  (o
                       FRAME_SEG_EPS as SEG_EPS)
 
 METHODS = ("reflection", "rotation")
+TWIST_SAMPLES = 8        # steps of the joint-space path along which the reference twist is followed
 _METHOD_CODE = {"reflection": kernels.REFLECTION, "rotation": kernels.ROTATION}
 
 
@@ -234,6 +235,13 @@ class FrameModel:
     rest_frames : (N, 3, 3)        frames of the rest line at the rest posture
     rest_twist : (M,) float        twist (rad) of each muscle at rest
     method : str                   ``reflection`` or ``rotation``
+    path : tuple                   skeleton and predefined-position arrays of the
+                                   reference twist (:func:`reference_twist`); empty when
+                                   compiled without a skeleton
+    n_bones : int                  B
+    q_rest : (J,) float            input joints at the rest posture
+    chord : FrameModel or None     the muscles' chords (end node to end node, each end
+                                   carried by its end bone) as two-node lines
     """
 
     adr: np.ndarray
@@ -257,10 +265,26 @@ class FrameModel:
     rest_frames: np.ndarray
     rest_twist: np.ndarray
     method: str = "reflection"
+    path: tuple = ()
+    n_bones: int = 0
+    q_rest: np.ndarray | None = None
+    chord: "FrameModel | None" = None
 
     @property
     def n_nodes(self) -> int:
         return len(self.node_muscle)
+
+
+@dataclass(frozen=True)
+class _ChordLines:
+    """What :func:`compile_frames` reads of a line model, for the muscles' chords."""
+
+    adr: np.ndarray
+    num: np.ndarray
+    pair_node: np.ndarray
+    pair_bone: np.ndarray
+    pair_weight: np.ndarray
+    pair_local: np.ndarray
 
 
 def _dominant_bone(n_nodes, pair_node, pair_bone, pair_weight):
@@ -274,14 +298,18 @@ def _dominant_bone(n_nodes, pair_node, pair_bone, pair_weight):
     return out
 
 
-def compile_frames(line_model, rest_nodes, bone_rest, method: str = "reflection") -> FrameModel:
+def compile_frames(line_model, rest_nodes, bone_rest, method: str = "reflection",
+                   skeleton=None) -> FrameModel:
     """Compile the frames of a scene's action lines.
 
     line_model : :class:`~.action_line.LineModel` (uses ``adr``, ``num``,
-        ``pair_node``, ``pair_bone``, ``pair_weight``).
+        ``pair_node``, ``pair_bone``, ``pair_weight``, ``pair_local``).
     rest_nodes : (N, 3) m, the relaxed rest line (``Scene.rest_nodes``).
     bone_rest : (B, 4, 4) bone transforms at the rest posture.
     method : ``reflection`` (double reflection, default) or ``rotation``.
+    skeleton : optional :class:`~.skeleton.Skeleton`; with it the model can give the
+        posture's reference twist (:func:`reference_twist`), without it the twist is
+        taken within pi of the rest twist.
     """
     if method not in METHODS:
         raise ValueError(f"unknown method '{method}' (expected one of {METHODS})")
@@ -341,8 +369,26 @@ def compile_frames(line_model, rest_nodes, bone_rest, method: str = "reflection"
                  end_axis=(sign * (k + 1)).astype(int))
     rest, twist = _frames(fm, x, R, None, (u, seg_len, z))
     # fold fallback at run time: the node's rest X and Y, carried by its bone
-    return replace(fm, rest_frames=rest, rest_twist=twist,
-                   node_ref_local=np.einsum("nji,njk->nik", R[node_bone], rest[:, :, :2]))
+    fm = replace(fm, rest_frames=rest, rest_twist=twist,
+                 node_ref_local=np.einsum("nji,njk->nik", R[node_bone], rest[:, :, :2]))
+    if skeleton is None:
+        return fm
+    # the chord of each muscle: its two end nodes, each carried by its end bone
+    m2 = 2 * m_count
+    ends = np.stack([first, last], axis=1).ravel()
+    xc = np.ascontiguousarray(x[ends])
+    cb = node_bone[ends]
+    local = np.einsum("nji,nj->ni", R[cb], xc - bone_rest[cb, :3, 3])
+    chord_lines = _ChordLines(adr=np.arange(0, m2, 2), num=np.full(m_count, 2),
+                              pair_node=np.arange(m2), pair_bone=cb.astype(np.intp),
+                              pair_weight=np.ones(m2), pair_local=local)
+    chord = compile_frames(chord_lines, xc, bone_rest, method)
+    path = (skeleton.joint_origin, skeleton.joint_axis, skeleton.joint_kind,
+            skeleton.joint_parent, skeleton.joint_child, skeleton._src, skeleton._mul,
+            skeleton._off, skeleton.root_index, chord_lines.pair_node, chord_lines.pair_bone,
+            chord_lines.pair_weight, np.ascontiguousarray(local))
+    return replace(fm, path=path, n_bones=len(bone_rest),
+                   q_rest=np.array(skeleton.rest, dtype=np.float64), chord=chord)
 
 
 # ----------------------------------------------------------------------------
@@ -371,6 +417,40 @@ def _frames(fm, x, R, twist_ref, axes=None, state=None):
                              np.ascontiguousarray(last_ends), np.empty((2 * m_count, 3)),
                              frames, twist)
     return frames, twist
+
+
+def reference_twist(frame_model: FrameModel, q, samples: int | None = None) -> np.ndarray:
+    """The reference twist (M,) rad of each muscle at input joint vector ``q``: the rest
+    twist plus the twist its *chord* (a straight line from its first to its last node,
+    each end carried rigidly by its end bone, with the end frames of the paper's rule)
+    gains along the straight joint-space path from the rest posture to ``q``, followed
+    in ``samples`` steps (default :data:`TWIST_SAMPLES`), each within pi of the last
+    (:func:`.kernels.path_twist`). A function of ``q`` alone, continuous in it wherever
+    no step turns the chord's twist by pi: it counts the whole turns that the twist of
+    one posture, an angle modulo 2 pi, cannot. Without a compiled skeleton
+    (``compile_frames(..., skeleton=None)``): the rest twist.
+    """
+    fm = frame_model
+    if not fm.path:
+        return fm.rest_twist
+    c = fm.chord
+    q = np.ascontiguousarray(q, dtype=np.float64)
+    out = np.empty(len(fm.adr))
+    kernels.path_twist(*fm.path, c.seg_real, c.seg_first, c.seg_last, c.node_bone,
+                       c.seg_ref_local, c.in_seg, c.out_seg, c.node_ref_local, c.adr,
+                       c.num, c.end_node, c.end_bone, c.end_local, _METHOD_CODE[c.method],
+                       fm.n_bones, fm.q_rest, q, TWIST_SAMPLES if samples is None else samples,
+                       c.rest_twist, out)
+    out += fm.rest_twist - c.rest_twist
+    return out
+
+
+def posture_frames(frame_model: FrameModel, x, bone_T, q, return_twist=False):
+    """Frames (N, 3, 3) of every node at one posture, a function of (nodes, bones, q)
+    alone: :func:`node_frames` with each muscle's twist taken within pi of its
+    :func:`reference_twist` at ``q``. What an update uses."""
+    return node_frames(frame_model, x, bone_T, twist_ref=reference_twist(frame_model, q),
+                       return_twist=return_twist)
 
 
 @dataclass

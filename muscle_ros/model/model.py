@@ -186,7 +186,7 @@ def _compile_model(spec) -> Model:
                          spec.source)
     seg = np.linalg.norm(np.diff(x, axis=0), axis=1)
     rest_seg = np.where(lines.seg_real, np.maximum(seg, al.SEG_EPS), 1.0)
-    frame_model = framemod.compile_frames(lines, x, rest_bones)
+    frame_model = framemod.compile_frames(lines, x, rest_bones, skeleton=skeleton)
     mesh_model = meshmod.compile_meshes(lines, x, frame_model.rest_frames,
                                         [m.mesh for m in spec.muscles])
     mm = mesh_model

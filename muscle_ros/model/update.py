@@ -139,11 +139,8 @@ def update(model: Model, data: Data, positions=None, t=None, options: Options | 
         return _refused(model, data, t, unknown, rejected, clamped)
     arrays = SceneArrays(x, elong, lengths, res, bones)
     with_meshes = meshes and model.meshes.n_vertices > 0
-    frame_state = data.frames
-    if with_meshes or reset:
-        frame_state = framemod.FrameState() if reset else replace(data.frames)
     if with_meshes:
-        arrays = _meshes(model, arrays, frame_state, opt)
+        arrays = _meshes(model, arrays, q, opt)
         if arrays is None:
             return _refused(model, data, t, unknown, rejected, clamped)
     _readonly(q, x, v, pred, bones)           # the state: replaced, never written into
@@ -158,15 +155,15 @@ def update(model: Model, data: Data, positions=None, t=None, options: Options | 
     data.q, data.x, data.v, data.pred, data.bones = q, x, v, pred, bones
     data.t = t if t is not None else data.t
     data.t0, data.h, data.steps = t0, h, steps
-    data.frames = frame_state
     data.q_last, data.last, data.last_options = q, result, opt
     return result
 
 
-def _meshes(model: Model, arrays: SceneArrays, frame_state, opt: Options):
-    """The mesh stage; None when it gives a non-finite number."""
+def _meshes(model: Model, arrays: SceneArrays, q, opt: Options):
+    """The mesh stage (frames a function of the nodes, bones and joints ``q``: no
+    state); None when it gives a non-finite number."""
     mm = model.meshes
-    frames = framemod.node_frames(model.frames, arrays.nodes, arrays.bones, state=frame_state)
+    frames = framemod.posture_frames(model.frames, arrays.nodes, arrays.bones, q)
     verts = meshmod.deform_meshes(mm, arrays.nodes, frames, arrays.elongation, opt.volume_rule)
     vols = meshmod.volumes(mm, verts)
     if not (kernels.all_finite_within(verts, kernels.MAX_COORDINATE)
