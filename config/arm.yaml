@@ -276,7 +276,10 @@ muscles:
   # deltoid_anterior: MyoArm DELT1; 7 nodes, 0.209 m as authored.
   # EA 7.6 N belly / 600 N tendon = about 200 / 3e+04 N/m per segment
   # (mean belly segment 38 mm, tendon segment 20 mm);
-  # damping about 15 % of critical for one segment and one node
+  # damping about 15 % of critical for one segment and one node.
+  # Its scapular via point is held by a soft anchor (30 N/m, not 3000): at full elevation the
+  # humerus carries the insertion above the acromion and a stiff via point folded the line back
+  # on itself (bends up to 145 deg, mesh volume -12 %); a soft one yields to the line's tension
   - name: deltoid_anterior
     belly: {stiffness: 7.6, damping: 0.02}
     tendon: {stiffness: 600.0, damping: 0.1}
@@ -287,7 +290,7 @@ muscles:
     nodes:
       - {position: [-0.00767, -0.10571, 0.01799], bone: clavicle, dynamic: false}   # 0: DELT1-P4 (lateral third of the clavicle)
       - {position: [0.0139, -0.13585, 0.00648], bone: clavicle, dynamic: true}   # 1: belly
-      - {position: [0.03547, -0.16599, -0.00502], bone: scapula, dynamic: true, anchor: 3000.0}   # 2: DELT1-P3 (via point in front of the humeral head)
+      - {position: [0.03547, -0.16599, -0.00502], bone: scapula, dynamic: true, anchor: 30.0}   # 2: DELT1-P3 (via point in front of the humeral head); a soft via point (see doc/arm_scene.md)
       - {position: [0.02321, -0.16595, -0.04011], bones: {scapula: 0.5, humerus: 0.5}, dynamic: true}   # 3: shoulder crossing
       - {position: [0.01095, -0.16592, -0.07521], bones: {scapula: 0.2, humerus: 0.8}, dynamic: true}   # 4: belly
       - {position: [-0.00132, -0.16588, -0.1103], bone: humerus, dynamic: true, anchor: 3000.0}   # 5: DELT1-P2
@@ -302,7 +305,8 @@ muscles:
   # deltoid_middle: MyoArm DELT2; 7 nodes, 0.208 m as authored.
   # EA 6.9 N belly / 1000 N tendon = about 200 / 3e+04 N/m per segment
   # (mean segment 35 mm; no segment is marked tendon);
-  # damping about 15 % of critical for one segment and one node
+  # damping about 15 % of critical for one segment and one node.
+  # Its guide node over the greater tubercle: a soft anchor (30 N/m), as for deltoid_anterior
   - name: deltoid_middle
     belly: {stiffness: 6.9, damping: 0.01}
     tendon: {stiffness: 1000.0, damping: 0.2}
@@ -314,7 +318,7 @@ muscles:
       - {position: [-0.01878, -0.1672, 0.02666], bone: scapula, dynamic: false}   # 0: DELT2-P4 (acromion)
       - {position: [-0.00795, -0.18333, 0.02994], bone: scapula, dynamic: true, anchor: 3000.0}   # 1: DELT2-P3 (lateral acromion)
       - {position: [-0.01311, -0.20505, 0.00697], bones: {scapula: 0.7, humerus: 0.3}, dynamic: true}   # 2: over the humeral head
-      - {position: [-0.02022, -0.20962, -0.01757], bones: {scapula: 0.5, humerus: 0.5}, dynamic: true, anchor: 3000.0}   # 3: guide node over the greater tubercle (replaces DELT2-P2)
+      - {position: [-0.02022, -0.20962, -0.01757], bones: {scapula: 0.5, humerus: 0.5}, dynamic: true, anchor: 30.0}   # 3: guide node over the greater tubercle (replaces DELT2-P2); a soft via point (see doc/arm_scene.md)
       - {position: [-0.01779, -0.19828, -0.05942], bones: {scapula: 0.2, humerus: 0.8}, dynamic: true}   # 4: belly
       - {position: [-0.01536, -0.18694, -0.10126], bone: humerus, dynamic: true}   # 5: belly
       - {position: [-0.01294, -0.1756, -0.14311], bone: humerus, dynamic: false}   # 6: DELT2-P1 (deltoid tuberosity)
@@ -328,7 +332,9 @@ muscles:
   # deltoid_posterior: MyoArm DELT3; 7 nodes, 0.154 m as authored.
   # EA 5.2 N belly / 760 N tendon = about 200 / 3e+04 N/m per segment
   # (mean belly segment 26 mm, tendon segment 25 mm);
-  # damping about 15 % of critical for one segment and one node
+  # damping about 15 % of critical for one segment and one node.
+  # DELT3-P2: a soft anchor (30 N/m), as for deltoid_anterior; with 3000 N/m the belly
+  # segments collapsed onto it (zero length, volume ratio -0.47 .. 5.66) when the arm is raised
   - name: deltoid_posterior
     belly: {stiffness: 5.2, damping: 0.01}
     tendon: {stiffness: 760.0, damping: 0.1}
@@ -339,7 +345,7 @@ muscles:
     nodes:
       - {position: [-0.06372, -0.13588, 0.02822], bone: scapula, dynamic: false}   # 0: DELT3-P1 (spine of the scapula)
       - {position: [-0.07209, -0.1546, 0.01118], bone: scapula, dynamic: true}   # 1: belly
-      - {position: [-0.08047, -0.17333, -0.00585], bone: scapula, dynamic: true, anchor: 3000.0}   # 2: DELT3-P2 (behind the humeral head)
+      - {position: [-0.08047, -0.17333, -0.00585], bone: scapula, dynamic: true, anchor: 30.0}   # 2: DELT3-P2 (behind the humeral head); a soft via point (see doc/arm_scene.md)
       - {position: [-0.06422, -0.17511, -0.02514], bones: {scapula: 0.6, humerus: 0.4}, dynamic: true}   # 3: shoulder crossing
       - {position: [-0.04797, -0.17689, -0.04444], bones: {scapula: 0.4, humerus: 0.6}, dynamic: true}   # 4: belly
       - {position: [-0.03173, -0.17867, -0.06373], bone: humerus, dynamic: true}   # 5: belly
