@@ -169,7 +169,8 @@ def main(argv=None) -> int:
                                    "comparisons are ratios measured in the same run.")
     _scene_arg(p)
     p.add_argument("--stage", default="all",
-                   choices=("all", "lines", "mesh", "markers", "node", "two-process", "accuracy"),
+                   choices=("all", "lines", "mesh", "markers", "node", "two-process", "accuracy",
+                            "volumes"),
                    help="which measurements (default all)")
     p.add_argument("--postures", type=int, default=2000, help="postures to time (default 2000)")
     p.add_argument("--muscles", default=None,

@@ -4,7 +4,10 @@ Stages (one module each): ``lines`` (action-line updates, and their scaling with
 node count), ``mesh`` (surface meshes against linear blend skinning), ``markers``
 (Marker encoding against rclpy's own), ``node`` (end to end, node and probe in one
 process), ``two_process`` (end to end, the node in its own process; stage name
-``two-process``) and ``accuracy`` (wrapped lengths against exact geodesics).
+``two-process``), ``accuracy`` (wrapped lengths against exact geodesics) and
+``volumes`` (mesh volumes, collapse, inversion and frame margins over random
+postures within the joint limits; with ``--baseline`` the same postures measured by
+the baseline too).
 
 Benchmarks measure; they assert nothing. Figures are medians and spreads, printed
 under a label of the machine they ran on; every comparison is a ratio measured in the
@@ -18,7 +21,7 @@ from __future__ import annotations
 import os
 import platform
 
-STAGES = ("lines", "mesh", "markers", "node", "two-process", "accuracy")
+STAGES = ("lines", "mesh", "markers", "node", "two-process", "accuracy", "volumes")
 #: the stages that ``--baseline`` times with both revisions
 BASELINE_STAGES = ("lines", "mesh")
 
@@ -82,6 +85,9 @@ def run_bench(scene_path: str, postures: int = 2000, quick: bool = False, out=pr
     if "accuracy" in stages:
         from . import accuracy
         res["accuracy"] = accuracy.run(quick, out)
+    if "volumes" in stages:
+        from . import volumes
+        res["volumes"] = volumes.run(scene_path, postures, quick, baseline, out=out)
     return res
 
 

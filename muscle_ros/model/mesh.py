@@ -294,6 +294,9 @@ class MeshModel:
     spline_kind : str              ``area`` or ``midpoint``
     closed : (M,) bool             watertight and consistently oriented
     rest_volume : (M,) m^3         signed volume at rest (meaningful where closed)
+    tri_side : (T,) bool           side triangles: at rest their outward normal is within
+                                   60 deg of their vertices' mean radial direction (what
+                                   :func:`inverted_triangles` checks)
     """
 
     muscle_names: list
@@ -321,6 +324,7 @@ class MeshModel:
     spline_kind: str
     closed: np.ndarray
     rest_volume: np.ndarray
+    tri_side: np.ndarray | None = None
 
     @property
     def n_vertices(self) -> int:
@@ -500,7 +504,8 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
                    param_muscle=cat(p_mus, (0,), np.intp), spline=ops,
                    spline_kind=spline, closed=np.array(closed, dtype=bool),
                    rest_volume=np.zeros(m_count))
-    return replace(mm, rest_volume=volumes(mm, rest_v))
+    mm = replace(mm, rest_volume=volumes(mm, rest_v))
+    return replace(mm, tri_side=_facing(mm, rest_v, x, fr) > 0.5)
 
 
 def _rest_radial(frames, bind_node, w, local):
@@ -670,6 +675,35 @@ def deform_meshes(mesh_model: MeshModel, x, frames, elongation, rule: str = "vol
         return verts
     out[...] = verts
     return out
+
+
+def _facing(mm, vertices, x, frames) -> np.ndarray:
+    """(T,) cosine between each triangle's outward normal and the mean radial direction
+    of its vertices (the vertex minus its axial part, at these nodes and frames); 0
+    where either is degenerate (cap triangles at the axis)."""
+    _, _, radial = _deform(mm, x, frames, np.ones(len(mm.param_s)), parts=True)
+    v = np.asarray(vertices, dtype=np.float64)
+    t = mm.triangles
+    n = _cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+    r = radial[t].sum(axis=1)
+    den = np.sqrt(_dot(n, n) * _dot(r, r))
+    return np.where(den > 1e-300, _dot(n, r) / np.where(den > 1e-300, den, 1.0), 0.0)
+
+
+def inverted_triangles(mesh_model: MeshModel, x, frames, vertices) -> np.ndarray:
+    """(T,) bool: the side triangles (``tri_side``) that face inward at this posture --
+    whose outward normal points against the mean radial direction of their vertices
+    (cosine below 0), where at rest it is within 60 deg of it. A mesh that folds
+    over itself at a sharp bend, or whose segment collapses, turns such triangles
+    inside out.
+
+    x : (N, 3) m and frames : (N, 3, 3) of the posture; vertices : (V, 3) m its mesh
+    (:func:`deform_meshes`, any rule).
+    """
+    mm = mesh_model
+    if mm.tri_side is None or len(mm.triangles) == 0:
+        return np.zeros(len(mm.triangles), dtype=bool)
+    return mm.tri_side & (_facing(mm, vertices, x, frames) < 0.0)
 
 
 def volumes(mesh_model: MeshModel, vertices) -> np.ndarray:
