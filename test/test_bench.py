@@ -76,8 +76,8 @@ def test_machine_label_names_cpu_cores_and_versions():
 # ----------------------------------------------------------------------------
 # one smoke run per stage
 # ----------------------------------------------------------------------------
-def test_stages_are_the_six_of_the_cli():
-    assert STAGES == ("lines", "mesh", "markers", "node", "two-process", "accuracy")
+def test_stages_are_the_seven_of_the_cli():
+    assert STAGES == ("lines", "mesh", "markers", "node", "two-process", "accuracy", "volumes")
     with pytest.raises(ValueError, match="unknown stages"):
         run_bench("x.yaml", stages=("line",), out=lambda s: None)
 
@@ -213,3 +213,13 @@ def test_baseline_refuses_a_directory_without_the_package(tmp_path, line_scene, 
     assert main(["bench", line_scene, "--stage", "lines", "--quick", "--postures", "5",
                  "--baseline", str(tmp_path)]) == 1
     assert "has no muscle_ros package" in capsys.readouterr().err
+
+
+def test_volumes_stage_quick(capsys):
+    from muscle_ros.io.bundled import bundled_scene_path
+    assert main(["bench", bundled_scene_path(), "--stage", "volumes", "--quick"]) == 0
+    out = capsys.readouterr().out
+    assert "stage volumes: 30 random postures within the joint limits" in out
+    for name in ("deltoid_posterior", "twist margin", "history: 10 random postures"):
+        assert name in out
+    assert re.search(r"frames 0, volume ratio 0$", out, re.M)

@@ -419,38 +419,53 @@ def _frames(fm, x, R, twist_ref, axes=None, state=None):
     return frames, twist
 
 
-def reference_twist(frame_model: FrameModel, q, samples: int | None = None) -> np.ndarray:
-    """The reference twist (M,) rad of each muscle at input joint vector ``q``: the rest
-    twist plus the twist its *chord* (a straight line from its first to its last node,
-    each end carried rigidly by its end bone, with the end frames of the paper's rule)
-    gains along the straight joint-space path from the rest posture to ``q``, followed
-    in ``samples`` steps (default :data:`TWIST_SAMPLES`), each within pi of the last
-    (:func:`.kernels.path_twist`). A function of ``q`` alone, continuous in it wherever
-    no step turns the chord's twist by pi: it counts the whole turns that the twist of
-    one posture, an angle modulo 2 pi, cannot. Without a compiled skeleton
-    (``compile_frames(..., skeleton=None)``): the rest twist.
+def reference(frame_model: FrameModel, q, samples: int | None = None):
+    """The references of the frames at input joint vector ``q``: (twist (M,) rad,
+    end frames (2M, 3, 2)), a function of ``q`` alone.
+
+    Each muscle's *chord* -- a straight line from its first to its last node, each end
+    carried rigidly by its end bone -- is followed along the straight joint-space path
+    from the rest posture to ``q`` in ``samples`` steps (default
+    :data:`TWIST_SAMPLES`), as an update with a :class:`FrameState` follows a motion
+    (:func:`.kernels.path_twist`): the twist within pi of the last step's, and an end
+    frame whose segment has turned more than END_FREE from its rest direction in its
+    bone tracked from the last step. The twist returned is the rest twist plus what
+    the chord gained on the way: it counts the whole turns that one posture's twist,
+    an angle modulo 2 pi, cannot. The end frames are the chord's at ``q`` (X and Z in
+    their bones' coordinates). Without a compiled skeleton
+    (``compile_frames(..., skeleton=None)``): the rest twist and no end frames (None).
     """
     fm = frame_model
     if not fm.path:
-        return fm.rest_twist
+        return fm.rest_twist, None
     c = fm.chord
     q = np.ascontiguousarray(q, dtype=np.float64)
     out = np.empty(len(fm.adr))
+    ends = np.empty((2 * len(fm.adr), 3, 2))
     kernels.path_twist(*fm.path, c.seg_real, c.seg_first, c.seg_last, c.node_bone,
                        c.seg_ref_local, c.in_seg, c.out_seg, c.node_ref_local, c.adr,
                        c.num, c.end_node, c.end_bone, c.end_local, _METHOD_CODE[c.method],
                        fm.n_bones, fm.q_rest, q, TWIST_SAMPLES if samples is None else samples,
-                       c.rest_twist, out)
+                       c.rest_twist, out, ends)
     out += fm.rest_twist - c.rest_twist
-    return out
+    return out, ends
+
+
+def reference_twist(frame_model: FrameModel, q, samples: int | None = None) -> np.ndarray:
+    """The reference twist (M,) rad at ``q`` (see :func:`reference`)."""
+    return reference(frame_model, q, samples)[0]
 
 
 def posture_frames(frame_model: FrameModel, x, bone_T, q, return_twist=False):
     """Frames (N, 3, 3) of every node at one posture, a function of (nodes, bones, q)
-    alone: :func:`node_frames` with each muscle's twist taken within pi of its
-    :func:`reference_twist` at ``q``. What an update uses."""
-    return node_frames(frame_model, x, bone_T, twist_ref=reference_twist(frame_model, q),
-                       return_twist=return_twist)
+    alone: :func:`node_frames` with a :class:`FrameState` made of the posture's
+    :func:`reference` -- each muscle's twist within pi of the reference twist, and an
+    end frame whose segment has turned far (more than END_FREE) from its rest
+    direction in its bone tracked from the chord's end frame instead of rotated from
+    rest. What an update uses."""
+    twist, ends = reference(frame_model, q)
+    state = FrameState(twist=twist, end_local=ends)
+    return node_frames(frame_model, x, bone_T, return_twist=return_twist, state=state)
 
 
 @dataclass

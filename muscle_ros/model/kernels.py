@@ -1189,12 +1189,16 @@ def path_twist(j_origin, j_axis, j_kind, j_parent, j_child, j_src, j_mul, j_off,
                pair_node, pair_bone, pair_weight, pair_local,
                seg_real, seg_first, seg_last, node_bone, seg_ref_local, in_seg, out_seg,
                node_ref_local, adr, num, end_node, end_bone, end_local, method,
-               n_bones, q0, q, samples, twist0, out):
-    """The twist (M,) rad of each muscle's *carried* line (every node at its
-    predefined position) continued along the straight joint-space path from ``q0``
-    to ``q`` in ``samples`` equal steps, each step's twist taken within pi of the
-    last, from ``twist0`` (M,) at ``q0``. A function of ``q`` alone: the reference
-    about which the frames take the actual line's twist (see frames.py)."""
+               n_bones, q0, q, samples, twist0, out, ends_out):
+    """Follow each muscle's *chord* -- a two-node line, each end carried by its end
+    bone -- along the straight joint-space path from ``q0`` to ``q`` in ``samples``
+    equal steps, as an update with memory would follow a motion: each step's twist
+    taken within pi of the last, from ``twist0`` (M,) at ``q0``, and each end frame
+    tracked from the last step where its segment has turned far from its rest
+    direction in its bone (``frames_from_axes`` with ``use_state``). The path is a
+    function of ``q``, so the results are too: the twist (M,) rad at ``q`` (``out``)
+    and the end frames' X and Z in their bones' coordinates (``ends_out`` (2M,3,2)),
+    the references of the posture's frames (see frames.py)."""
     n = in_seg.shape[0]
     nb = n_bones
     qj = np.empty(j_src.shape[0])
@@ -1209,7 +1213,10 @@ def path_twist(j_origin, j_axis, j_kind, j_parent, j_child, j_src, j_mul, j_off,
     frames = np.empty((n, 3, 3))
     tw = np.empty(m_count)
     ref = twist0.copy()
-    dummy = np.zeros((2 * m_count, 3, 2))
+    for e in range(2 * m_count):          # at q0 the chord's end frames are the rest ones
+        for i in range(3):
+            ends_out[e, i, 0] = end_local[e, i, 0]
+            ends_out[e, i, 1] = end_local[e, i, 2]
     qk = np.empty(q.shape[0])
     for k in range(1, samples + 1):
         f = k / samples
@@ -1225,9 +1232,16 @@ def path_twist(j_origin, j_axis, j_kind, j_parent, j_child, j_src, j_mul, j_off,
         frame_axes(x, R, seg_real, seg_first, seg_last, node_bone, seg_ref_local, in_seg,
                    out_seg, node_ref_local, u, seg_len, z)
         frames_from_axes(R, u, seg_len, z, adr, num, end_node, end_bone, end_local, method,
-                         ref, False, dummy, xe, frames, tw)
+                         ref, True, ends_out, xe, frames, tw)
         for m in range(m_count):
             ref[m] = tw[m]
+        for e in range(2 * m_count):      # this step's end X and Z, in bone coordinates
+            b, a = end_bone[e], end_node[e]
+            for i in range(3):
+                ends_out[e, i, 0] = R[b, 0, i] * frames[a, 0, 0] + R[b, 1, i] * frames[a, 1, 0] \
+                    + R[b, 2, i] * frames[a, 2, 0]
+                ends_out[e, i, 1] = R[b, 0, i] * frames[a, 0, 2] + R[b, 1, i] * frames[a, 1, 2] \
+                    + R[b, 2, i] * frames[a, 2, 2]
     for m in range(m_count):
         out[m] = ref[m]
     return out
