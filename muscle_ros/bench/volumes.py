@@ -145,6 +145,28 @@ def measure(scene, postures: np.ndarray) -> dict:
     return out
 
 
+def _measure_chunk(job):
+    scene_path, postures = job
+    from ..scene import Scene
+    return measure(Scene.from_file(scene_path), postures)
+
+
+def measure_parallel(scene_path: str, postures: np.ndarray, jobs: int) -> dict:
+    """:func:`measure` of ``postures`` split in ``jobs`` consecutive chunks, each in its
+    own process (figures of one posture do not depend on the others: the result is
+    the same as one process's, in the same order)."""
+    jobs = max(1, min(jobs, len(postures)))
+    chunks = np.array_split(postures, jobs)
+    if jobs == 1:
+        return _measure_chunk((scene_path, postures))
+    import multiprocessing as mp
+    with mp.get_context("spawn").Pool(jobs) as pool:
+        parts = pool.map(_measure_chunk, [(scene_path, c) for c in chunks])
+    out = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k != "ratio"}
+    out["ratio"] = {r: np.concatenate([p["ratio"][r] for p in parts]) for r in parts[0]["ratio"]}
+    return out
+
+
 def history(scene, postures: np.ndarray) -> dict:
     """``postures`` in sequence without a reset; at each, the result's frames and volume
     ratios against a fresh evaluation of the same nodes at the same posture
@@ -187,8 +209,9 @@ def _ratio_table(muscles, ratio, emin, label, out):
 
 
 def run(scene_path: str, postures: int = 2000, quick: bool = False, baseline: str | None = None,
-        seed: int = 0, history_postures: int = 200, out=print) -> dict:
-    """Print the stage's figures through ``out``; return them."""
+        seed: int = 0, history_postures: int = 200, jobs: int | None = None, out=print) -> dict:
+    """Print the stage's figures through ``out``; return them. ``jobs``: processes
+    measuring the postures (default: the machine's cores; 1 in a quick run)."""
     from ..scene import Scene
     if quick:
         postures, history_postures = min(postures, 30), min(history_postures, 10)
@@ -198,7 +221,8 @@ def run(scene_path: str, postures: int = 2000, quick: bool = False, baseline: st
     out(f"\nstage volumes: {postures} random postures within the joint limits of "
         f"{scene_path} (seed {seed}), each from a reset; default rule "
         f"'{scene.options.volume_rule}'")
-    res = {"current": measure(scene, Q)}
+    jobs = 1 if quick else (jobs or os.cpu_count() or 1)
+    res = {"current": measure_parallel(scene_path, Q, jobs) if jobs > 1 else measure(scene, Q)}
     cur = res["current"]
     res["table"] = _ratio_table(muscles, cur["ratio"], cur["emin"], "this code", out)
     out("\nper muscle: postures with an inverted mesh (side triangles facing inward) or a "
