@@ -26,7 +26,7 @@ import scipy.sparse as sp
 
 from .. import synthetic
 from ..model import mesh as M
-from ..model.frames import FrameState, node_frames, transport
+from ..model.frames import FrameState, node_frames, posture_frames, transport
 
 
 def _concat(result, names):
@@ -67,6 +67,7 @@ class Setup:
         r = self.scene.update(positions, meshes=True)
         self.bones = r.bones
         self.x, self.e = _concat(r, self.scene.muscle_names)
+        self.q = self.scene.data.q
         self.state = FrameState()
         node_frames(self.fm, self.x, self.bones, state=self.state)
         return r
@@ -77,6 +78,10 @@ class Setup:
 
     def frames_state(self):
         return node_frames(self.fm, self.x, self.bones, state=self.state)
+
+    def frames_posture(self):
+        """What an update uses: the frames with the posture's reference twist."""
+        return posture_frames(self.fm, self.x, self.bones, self.q)
 
     def ours(self, rule="volume"):
         return M.deform_meshes(self.mm, self.x, self.frames(), self.e, rule)
@@ -235,6 +240,7 @@ def mesh_bench(n_muscles=10, rings=64, sides=32, repeats=200,
     V = s.mm.n_vertices
     fns = {"frames": s.frames,
            "frames with state": s.frames_state,
+           "frames of the posture": s.frames_posture,
            "deform volume": lambda: s.deform_only(f, "volume"),
            "deform paper": lambda: s.deform_only(f, "paper"),
            "deform exact": lambda: s.deform_only(f, "exact"),

@@ -29,22 +29,32 @@ X, Y and Z axes in the scene frame.
   in-between X turns progressively.
 
 The twist is an angle, defined modulo 2 pi. It is taken within pi of a
-reference: the muscle's rest twist by default, or ``twist_ref`` (e.g. the
-previous posture's twist, which :func:`node_frames` returns on request) so
-that a twist passing through +-180 degrees from rest does not flip the frames.
+reference: the muscle's rest twist by default, or ``twist_ref``.
 
-Without memory (the paper's rule, the default) the frames depend on the
-posture only. Two things then cannot be continuous everywhere: the twist
-through +-180 degrees from rest, and an end frame whose segment turns by nearly
-180 degrees in its own bone's coordinates (the minimal rotation from the
-bone-carried rest Z is singular there, and ill-conditioned well before: at
-150 degrees it turns X by ~3.7 times any change of Z). An optional
-:class:`FrameState` carried from posture to posture removes both: the twist is
-unwrapped about the last one, and an end whose Z has turned more than
-END_FREE (100 degrees) from its carried rest Z is blended (smoothstep in cos,
-fully at END_TRACK = 140 degrees) toward the last posture's end X carried by
-its bone and turned minimally onto the new Z. Below END_FREE the result is the
-stateless one exactly, so the memory never drifts.
+What an update uses is :func:`posture_frames`: a function of the nodes, the bones
+and the joint values ``q`` alone -- no state from one update to the next, so the
+same line at the same posture has the same frames whatever came before. Two
+things cannot be continuous everywhere without memory: the twist through the end
+of its range, and an end frame whose segment turns by nearly 180 degrees in its
+own bone's coordinates (the minimal rotation from the bone-carried rest Z is
+singular there, and ill-conditioned well before: at 150 degrees it turns X by
+~3.7 times any change of Z; no continuous rule exists on the whole sphere).
+:func:`reference` moves both away from the postures a scene reaches: each
+muscle's *chord* (a straight line between its end nodes, each carried by its end
+bone) is followed along the straight joint-space path from the rest posture to
+``q`` (:data:`TWIST_SAMPLES` steps) with the memory of a :class:`FrameState` -- a
+path fixed by ``q``, not the history. Its twist centres the range (the whole turns
+a joint gives are counted), and an end whose Z has turned more than END_FREE (100
+degrees) from its carried rest Z is blended (smoothstep in cos, fully at
+END_TRACK = 140 degrees) toward the chord's end X turned minimally onto the new Z.
+Below END_FREE the end X is the paper's exactly. The discontinuities left: an
+actual twist pi from its chord's (a line wrapping far from its chord) and an end
+segment opposite to its chord's end direction (a line folding back at its end).
+
+:class:`FrameState` can still be carried by a caller from posture to posture
+(:func:`node_frames` with ``state``): the twist is then unwrapped about the last
+one and the end frames tracked from the last posture -- continuous along any
+motion, but a function of the history.
 
 The per-posture arithmetic -- segment directions, Z axes, end X, transport,
 twist -- is two kernels (:func:`.kernels.frame_axes`,
