@@ -337,13 +337,15 @@ muscles:
   # segments collapsed onto it (zero length, volume ratio -0.47 .. 5.66) when the arm is raised.
   # Its last segment is belly, not tendon: near full abduction origin and insertion come within
   # a third of the rest length, and a stiff 25 mm tendon left all of that shortening to the
-  # belly (elongation 0.01, the bulged mesh folding over itself)
+  # belly (elongation 0.01, the bulged mesh folding over itself). Belly radius 11 mm (13 for
+  # the anterior part): there the belly still shortens to a quarter, and 13 mm x 1/sqrt(e)
+  # folded over its 6 mm segments at a 24 deg bend
   - name: deltoid_posterior
     belly: {stiffness: 5.2, damping: 0.01}
     tendon: {stiffness: 760.0, damping: 0.1}
     node_mass: 0.01
     pretension: 1.0
-    mesh: {profile: fusiform, belly_radius: 0.013, tendon_radius: 0.004, rings: 64, sides: 32}
+    mesh: {profile: fusiform, belly_radius: 0.011, tendon_radius: 0.004, rings: 64, sides: 32}
     range: {shortening: 0.3, lengthening: 0.4}
     nodes:
       - {position: [-0.06372, -0.13588, 0.02822], bone: scapula, dynamic: false}   # 0: DELT3-P1 (spine of the scapula)

@@ -121,7 +121,8 @@ def measure(scene, postures: np.ndarray) -> dict:
     n = len(postures)
     out = {"ratio": {r: np.empty((n, m_count)) for r in M.RULES},
            "emin": np.empty((n, m_count)), "inverted": np.zeros((n, m_count), dtype=int),
-           "twist_gap": np.empty((n, m_count)), "end_turn": np.empty((n, m_count))}
+           "twist_gap": np.empty((n, m_count)), "end_turn": np.empty((n, m_count)),
+           "unconverged": np.zeros((n, m_count), dtype=bool)}
     rest = np.where(mm.closed, mm.rest_volume, 1.0)
     for i, q in enumerate(postures):
         scene.reset()
@@ -132,6 +133,7 @@ def measure(scene, postures: np.ndarray) -> dict:
                                                                 a.elongation, r)
             out["ratio"][r][i] = M.volumes(mm, v) / rest
         out["emin"][i] = [float(np.min(res[m].elongation)) for m in muscles]
+        out["unconverged"][i] = [not res[m].converged for m in muscles]
         inv = M.inverted_triangles(mm, a.nodes, a.frames, a.vertices)
         out["inverted"][i] = np.bincount(mm.tri_muscle[inv], minlength=m_count)
         ref = reference_twist(fm, scene.data.q)
@@ -225,8 +227,9 @@ def run(scene_path: str, postures: int = 2000, quick: bool = False, baseline: st
     res = {"current": measure_parallel(scene_path, Q, jobs) if jobs > 1 else measure(scene, Q)}
     cur = res["current"]
     res["table"] = _ratio_table(muscles, cur["ratio"], cur["emin"], "this code", out)
-    out("\nper muscle: postures with an inverted mesh (side triangles facing inward) or a "
-        f"collapsed segment (elongation < {COLLAPSED:g}); the frames' margins to their "
+    out("\nper muscle: postures with an inverted mesh (side triangles facing inward), a "
+        f"collapsed segment (elongation < {COLLAPSED:g}) or an unconverged line (the "
+        "update's flag: the mesh is that of the last iterate); the frames' margins to their "
         "discontinuities (twist: pi minus the largest distance from the reference; end "
         "segment: 180 deg minus its largest turn in its bone), degrees:")
     for j, m in enumerate(muscles):
@@ -234,8 +237,9 @@ def run(scene_path: str, postures: int = 2000, quick: bool = False, baseline: st
         col = int((cur["emin"][:, j] < COLLAPSED).sum())
         tw = 180.0 - np.degrees(cur["twist_gap"][:, j].max())
         end = 180.0 - np.degrees(cur["end_turn"][:, j].max())
-        out(f"  {m:18s} inverted {inv:5d}  collapsed {col:5d}  twist margin {tw:6.1f}  "
-            f"end margin {end:6.1f}")
+        unc = int(cur["unconverged"][:, j].sum())
+        out(f"  {m:18s} inverted {inv:5d}  collapsed {col:5d}  unconverged {unc:5d}  "
+            f"twist margin {tw:6.1f}  end margin {end:6.1f}")
     Qh = random_postures(scene, history_postures, seed + 1)
     res["history"] = history(scene, Qh)
     out(f"\nhistory: {history_postures} random postures in sequence; largest difference "
