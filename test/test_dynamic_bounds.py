@@ -235,11 +235,13 @@ kernels.minimise = recording
 
 names = ["shoulder_flexion", "shoulder_abduction", "shoulder_rotation", "elbow_flexion",
          "forearm_pronation"]
-postures = [[1.589, 2.783, 0.595, 0.511, 0.943], [1.021, 2.817, 1.222, 0.229, 0.588]]
+# a jump at 30 Hz whose second internal step stops above the tolerance on the bundled
+# arm (the postures of the deltoids' stiff via points converge since those were softened)
+postures = [[2.959, 0.375, 0.743, 0.339, 1.611], [2.938, 0.937, 1.042, 0.416, 2.056]]
 scene = muscle_ros.Scene.from_file(bundled_scene_path())
 scene.set_options(mode="dynamic")
 out = []
-for i, q in enumerate(postures):         # a jump of 200 mm of wrist travel at 30 Hz
+for i, q in enumerate(postures):
     worst.clear()
     r = scene.update(dict(zip(names, q)), t=i / 30.0, meshes=False)
     out.append({"steps": list(worst), "converged": bool(r.converged), "residual": r.residual})

@@ -22,11 +22,18 @@ the vertex keeps its coordinates ``p_a``, ``p_b`` in both node frames.
 
 Deformation (every posture, :func:`deform_meshes`)::
 
-    v = (1 - w) (x_a + F_a S p_a) + w (x_b + F_b S p_b),   S = diag(k, k, 1)
+    v = A_v + k R_v
+    A_v = (1 - w) (x_a + Z_a pz_a) + w (x_b + Z_b pz_b)
+    R_v = |R_v^rest| unit((1 - w) F_a pxy_a + w F_b pxy_b)
 
 with ``k`` the vertex's radial factor: every vertex is its axial part ``A_v``
 (from x and Z) plus ``k`` times its radial part ``R_v`` (from X and Y), one
 pass over the vertices of the whole scene (:func:`.kernels.deform_vertices`).
+The paper's ``(1 - w) F_a S p_a + w F_b S p_b`` blends the radial part linearly,
+which shortens it where the two frames turn relative to each other (by cos(phi / 2)
+half-way for a turn phi: a segment twisted by 77 degrees lost a quarter of its
+volume); scaled back to its rest length (``bind_radial``) the blend is a normalised
+interpolation of the rotation, and at rest the mesh is exactly the rest mesh.
 
 Isotonic contraction: the per-segment elongation ``e`` (current length /
 relaxed rest length) is interpolated along the line by a cubic spline, giving
