@@ -77,7 +77,8 @@ def test_machine_label_names_cpu_cores_and_versions():
 # one smoke run per stage
 # ----------------------------------------------------------------------------
 def test_stages_are_the_seven_of_the_cli():
-    assert STAGES == ("lines", "mesh", "markers", "node", "two-process", "accuracy", "process")
+    assert STAGES == ("lines", "mesh", "markers", "node", "two-process", "accuracy", "process",
+                      "volumes")
     with pytest.raises(ValueError, match="unknown stages"):
         run_bench("x.yaml", stages=("line",), out=lambda s: None)
 
@@ -233,3 +234,13 @@ def test_process_stage_reports_both_rates_and_their_ratio(tmp_path):
     text = "\n".join(lines)
     assert "process --export-meshes:" in text and "ratio process --export-meshes / live node" \
         in text
+
+
+def test_volumes_stage_quick(capsys):
+    from muscle_ros.io.bundled import bundled_scene_path
+    assert main(["bench", bundled_scene_path(), "--stage", "volumes", "--quick"]) == 0
+    out = capsys.readouterr().out
+    assert "stage volumes: 30 random postures within the joint limits" in out
+    for name in ("deltoid_posterior", "twist margin", "history: 10 random postures"):
+        assert name in out
+    assert re.search(r"frames 0, volume ratio 0$", out, re.M)

@@ -41,7 +41,6 @@ KNOWN_SNAPS = {
     ("biceps_long", "shoulder_abduction"): "10.3 mm at 53.9 deg",
     ("biceps_long", "shoulder_rotation"): "7.5 mm at 67.5 deg",
     ("triceps_long", "shoulder_flexion"): "9.8 mm at 156.7 deg",
-    ("deltoid_posterior", "shoulder_flexion"): "4.8 mm at 85.7 deg",
 }
 
 

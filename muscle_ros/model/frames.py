@@ -29,22 +29,32 @@ X, Y and Z axes in the scene frame.
   in-between X turns progressively.
 
 The twist is an angle, defined modulo 2 pi. It is taken within pi of a
-reference: the muscle's rest twist by default, or ``twist_ref`` (e.g. the
-previous posture's twist, which :func:`node_frames` returns on request) so
-that a twist passing through +-180 degrees from rest does not flip the frames.
+reference: the muscle's rest twist by default, or ``twist_ref``.
 
-Without memory (the paper's rule, the default) the frames depend on the
-posture only. Two things then cannot be continuous everywhere: the twist
-through +-180 degrees from rest, and an end frame whose segment turns by nearly
-180 degrees in its own bone's coordinates (the minimal rotation from the
-bone-carried rest Z is singular there, and ill-conditioned well before: at
-150 degrees it turns X by ~3.7 times any change of Z). An optional
-:class:`FrameState` carried from posture to posture removes both: the twist is
-unwrapped about the last one, and an end whose Z has turned more than
-END_FREE (100 degrees) from its carried rest Z is blended (smoothstep in cos,
-fully at END_TRACK = 140 degrees) toward the last posture's end X carried by
-its bone and turned minimally onto the new Z. Below END_FREE the result is the
-stateless one exactly, so the memory never drifts.
+What an update uses is :func:`posture_frames`: a function of the nodes, the bones
+and the joint values ``q`` alone -- no state from one update to the next, so the
+same line at the same posture has the same frames whatever came before. Two
+things cannot be continuous everywhere without memory: the twist through the end
+of its range, and an end frame whose segment turns by nearly 180 degrees in its
+own bone's coordinates (the minimal rotation from the bone-carried rest Z is
+singular there, and ill-conditioned well before: at 150 degrees it turns X by
+~3.7 times any change of Z; no continuous rule exists on the whole sphere).
+:func:`reference` moves both away from the postures a scene reaches: each
+muscle's *chord* (a straight line between its end nodes, each carried by its end
+bone) is followed along the straight joint-space path from the rest posture to
+``q`` (:data:`TWIST_SAMPLES` steps) with the memory of a :class:`FrameState` -- a
+path fixed by ``q``, not the history. Its twist centres the range (the whole turns
+a joint gives are counted), and an end whose Z has turned more than END_FREE (100
+degrees) from its carried rest Z is blended (smoothstep in cos, fully at
+END_TRACK = 140 degrees) toward the chord's end X turned minimally onto the new Z.
+Below END_FREE the end X is the paper's exactly. The discontinuities left: an
+actual twist pi from its chord's (a line wrapping far from its chord) and an end
+segment opposite to its chord's end direction (a line folding back at its end).
+
+:class:`FrameState` can still be carried by a caller from posture to posture
+(:func:`node_frames` with ``state``): the twist is then unwrapped about the last
+one and the end frames tracked from the last posture -- continuous along any
+motion, but a function of the history.
 
 The per-posture arithmetic -- segment directions, Z axes, end X, transport,
 twist -- is two kernels (:func:`.kernels.frame_axes`,
@@ -91,6 +101,7 @@ from .kernels import (ANTI_EPS, END_FREE, END_TRACK, FOLD_EPS,  # noqa: F401  (o
                       FRAME_SEG_EPS as SEG_EPS)
 
 METHODS = ("reflection", "rotation")
+TWIST_SAMPLES = 8        # steps of the joint-space path along which the reference twist is followed
 _METHOD_CODE = {"reflection": kernels.REFLECTION, "rotation": kernels.ROTATION}
 
 
@@ -234,6 +245,13 @@ class FrameModel:
     rest_frames : (N, 3, 3)        frames of the rest line at the rest posture
     rest_twist : (M,) float        twist (rad) of each muscle at rest
     method : str                   ``reflection`` or ``rotation``
+    path : tuple                   skeleton and predefined-position arrays of the
+                                   reference twist (:func:`reference_twist`); empty when
+                                   compiled without a skeleton
+    n_bones : int                  B
+    q_rest : (J,) float            input joints at the rest posture
+    chord : FrameModel or None     the muscles' chords (end node to end node, each end
+                                   carried by its end bone) as two-node lines
     """
 
     adr: np.ndarray
@@ -257,10 +275,26 @@ class FrameModel:
     rest_frames: np.ndarray
     rest_twist: np.ndarray
     method: str = "reflection"
+    path: tuple = ()
+    n_bones: int = 0
+    q_rest: np.ndarray | None = None
+    chord: "FrameModel | None" = None
 
     @property
     def n_nodes(self) -> int:
         return len(self.node_muscle)
+
+
+@dataclass(frozen=True)
+class _ChordLines:
+    """What :func:`compile_frames` reads of a line model, for the muscles' chords."""
+
+    adr: np.ndarray
+    num: np.ndarray
+    pair_node: np.ndarray
+    pair_bone: np.ndarray
+    pair_weight: np.ndarray
+    pair_local: np.ndarray
 
 
 def _dominant_bone(n_nodes, pair_node, pair_bone, pair_weight):
@@ -274,14 +308,18 @@ def _dominant_bone(n_nodes, pair_node, pair_bone, pair_weight):
     return out
 
 
-def compile_frames(line_model, rest_nodes, bone_rest, method: str = "reflection") -> FrameModel:
+def compile_frames(line_model, rest_nodes, bone_rest, method: str = "reflection",
+                   skeleton=None) -> FrameModel:
     """Compile the frames of a scene's action lines.
 
     line_model : :class:`~.action_line.LineModel` (uses ``adr``, ``num``,
-        ``pair_node``, ``pair_bone``, ``pair_weight``).
+        ``pair_node``, ``pair_bone``, ``pair_weight``, ``pair_local``).
     rest_nodes : (N, 3) m, the relaxed rest line (``Scene.rest_nodes``).
     bone_rest : (B, 4, 4) bone transforms at the rest posture.
     method : ``reflection`` (double reflection, default) or ``rotation``.
+    skeleton : optional :class:`~.skeleton.Skeleton`; with it the model can give the
+        posture's reference twist (:func:`reference_twist`), without it the twist is
+        taken within pi of the rest twist.
     """
     if method not in METHODS:
         raise ValueError(f"unknown method '{method}' (expected one of {METHODS})")
@@ -341,8 +379,26 @@ def compile_frames(line_model, rest_nodes, bone_rest, method: str = "reflection"
                  end_axis=(sign * (k + 1)).astype(int))
     rest, twist = _frames(fm, x, R, None, (u, seg_len, z))
     # fold fallback at run time: the node's rest X and Y, carried by its bone
-    return replace(fm, rest_frames=rest, rest_twist=twist,
-                   node_ref_local=np.einsum("nji,njk->nik", R[node_bone], rest[:, :, :2]))
+    fm = replace(fm, rest_frames=rest, rest_twist=twist,
+                 node_ref_local=np.einsum("nji,njk->nik", R[node_bone], rest[:, :, :2]))
+    if skeleton is None:
+        return fm
+    # the chord of each muscle: its two end nodes, each carried by its end bone
+    m2 = 2 * m_count
+    ends = np.stack([first, last], axis=1).ravel()
+    xc = np.ascontiguousarray(x[ends])
+    cb = node_bone[ends]
+    local = np.einsum("nji,nj->ni", R[cb], xc - bone_rest[cb, :3, 3])
+    chord_lines = _ChordLines(adr=np.arange(0, m2, 2), num=np.full(m_count, 2),
+                              pair_node=np.arange(m2), pair_bone=cb.astype(np.intp),
+                              pair_weight=np.ones(m2), pair_local=local)
+    chord = compile_frames(chord_lines, xc, bone_rest, method)
+    path = (skeleton.joint_origin, skeleton.joint_axis, skeleton.joint_kind,
+            skeleton.joint_parent, skeleton.joint_child, skeleton._src, skeleton._mul,
+            skeleton._off, skeleton.root_index, chord_lines.pair_node, chord_lines.pair_bone,
+            chord_lines.pair_weight, np.ascontiguousarray(local))
+    return replace(fm, path=path, n_bones=len(bone_rest),
+                   q_rest=np.array(skeleton.rest, dtype=np.float64), chord=chord)
 
 
 # ----------------------------------------------------------------------------
@@ -371,6 +427,55 @@ def _frames(fm, x, R, twist_ref, axes=None, state=None):
                              np.ascontiguousarray(last_ends), np.empty((2 * m_count, 3)),
                              frames, twist)
     return frames, twist
+
+
+def reference(frame_model: FrameModel, q, samples: int | None = None):
+    """The references of the frames at input joint vector ``q``: (twist (M,) rad,
+    end frames (2M, 3, 2)), a function of ``q`` alone.
+
+    Each muscle's *chord* -- a straight line from its first to its last node, each end
+    carried rigidly by its end bone -- is followed along the straight joint-space path
+    from the rest posture to ``q`` in ``samples`` steps (default
+    :data:`TWIST_SAMPLES`), as an update with a :class:`FrameState` follows a motion
+    (:func:`.kernels.path_twist`): the twist within pi of the last step's, and an end
+    frame whose segment has turned more than END_FREE from its rest direction in its
+    bone tracked from the last step. The twist returned is the rest twist plus what
+    the chord gained on the way: it counts the whole turns that one posture's twist,
+    an angle modulo 2 pi, cannot. The end frames are the chord's at ``q`` (X and Z in
+    their bones' coordinates). Without a compiled skeleton
+    (``compile_frames(..., skeleton=None)``): the rest twist and no end frames (None).
+    """
+    fm = frame_model
+    if not fm.path:
+        return fm.rest_twist, None
+    c = fm.chord
+    q = np.ascontiguousarray(q, dtype=np.float64)
+    out = np.empty(len(fm.adr))
+    ends = np.empty((2 * len(fm.adr), 3, 2))
+    kernels.path_twist(*fm.path, c.seg_real, c.seg_first, c.seg_last, c.node_bone,
+                       c.seg_ref_local, c.in_seg, c.out_seg, c.node_ref_local, c.adr,
+                       c.num, c.end_node, c.end_bone, c.end_local, _METHOD_CODE[c.method],
+                       fm.n_bones, fm.q_rest, q, TWIST_SAMPLES if samples is None else samples,
+                       c.rest_twist, out, ends)
+    out += fm.rest_twist - c.rest_twist
+    return out, ends
+
+
+def reference_twist(frame_model: FrameModel, q, samples: int | None = None) -> np.ndarray:
+    """The reference twist (M,) rad at ``q`` (see :func:`reference`)."""
+    return reference(frame_model, q, samples)[0]
+
+
+def posture_frames(frame_model: FrameModel, x, bone_T, q, return_twist=False):
+    """Frames (N, 3, 3) of every node at one posture, a function of (nodes, bones, q)
+    alone: :func:`node_frames` with a :class:`FrameState` made of the posture's
+    :func:`reference` -- each muscle's twist within pi of the reference twist, and an
+    end frame whose segment has turned far (more than END_FREE) from its rest
+    direction in its bone tracked from the chord's end frame instead of rotated from
+    rest. What an update uses."""
+    twist, ends = reference(frame_model, q)
+    state = FrameState(twist=twist, end_local=ends)
+    return node_frames(frame_model, x, bone_T, return_twist=return_twist, state=state)
 
 
 @dataclass

@@ -22,11 +22,18 @@ the vertex keeps its coordinates ``p_a``, ``p_b`` in both node frames.
 
 Deformation (every posture, :func:`deform_meshes`)::
 
-    v = (1 - w) (x_a + F_a S p_a) + w (x_b + F_b S p_b),   S = diag(k, k, 1)
+    v = A_v + k R_v
+    A_v = (1 - w) (x_a + Z_a pz_a) + w (x_b + Z_b pz_b)
+    R_v = |R_v^rest| unit((1 - w) F_a pxy_a + w F_b pxy_b)
 
 with ``k`` the vertex's radial factor: every vertex is its axial part ``A_v``
 (from x and Z) plus ``k`` times its radial part ``R_v`` (from X and Y), one
 pass over the vertices of the whole scene (:func:`.kernels.deform_vertices`).
+The paper's ``(1 - w) F_a S p_a + w F_b S p_b`` blends the radial part linearly,
+which shortens it where the two frames turn relative to each other (by cos(phi / 2)
+half-way for a turn phi: a segment twisted by 77 degrees lost a quarter of its
+volume); scaled back to its rest length (``bind_radial``) the blend is a normalised
+interpolation of the rotation, and at rest the mesh is exactly the rest mesh.
 
 Isotonic contraction: the per-segment elongation ``e`` (current length /
 relaxed rest length) is interpolated along the line by a cubic spline, giving
@@ -283,6 +290,8 @@ class MeshModel:
     bind_node : (V, 2) int         node pair (a, a + 1)
     bind_weight : (V,) float       weight of the second node
     bind_local : (V, 2, 3) m       coordinates in both rest frames
+    bind_radial : (V,) m           length of the vertex's radial part at rest (the
+                                   blended radial part keeps it, see deform_meshes)
     vert_s : (V,) m                rest arc length of the vertex's place on its line
     vert_tendon : (V,) bool        bound to a tendon segment (never scaled)
     vert_param : (V,) int          the vertex's parameter
@@ -292,6 +301,9 @@ class MeshModel:
     spline_kind : str              ``area`` or ``midpoint``
     closed : (M,) bool             watertight and consistently oriented
     rest_volume : (M,) m^3         signed volume at rest (meaningful where closed)
+    tri_side : (T,) bool           side triangles: at rest their outward normal is within
+                                   60 deg of their vertices' mean radial direction (what
+                                   :func:`inverted_triangles` checks)
     """
 
     muscle_names: list
@@ -308,6 +320,7 @@ class MeshModel:
     bind_node: np.ndarray
     bind_weight: np.ndarray
     bind_local: np.ndarray
+    bind_radial: np.ndarray
     vert_s: np.ndarray
     vert_tendon: np.ndarray
     vert_param: np.ndarray
@@ -318,6 +331,7 @@ class MeshModel:
     spline_kind: str
     closed: np.ndarray
     rest_volume: np.ndarray
+    tri_side: np.ndarray | None = None
 
     @property
     def n_vertices(self) -> int:
@@ -490,13 +504,25 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
                    tri_num=np.array(tri_num, dtype=np.intp), rest_vertices=rest_v,
                    triangles=triangles, tri_t=np.ascontiguousarray(triangles.T),
                    vert_muscle=cat(vm, (0,), np.intp), tri_muscle=cat(tm, (0,), np.int32),
-                   bind_node=bind_node, bind_weight=w, bind_local=loc, vert_s=cat(v_s, (0,)),
+                   bind_node=bind_node, bind_weight=w, bind_local=loc,
+                   bind_radial=_rest_radial(fr, bind_node, w, loc), vert_s=cat(v_s, (0,)),
                    vert_tendon=cat(v_tend, (0,), bool), vert_param=cat(v_par, (0,), np.int32),
                    param_s=cat(p_s, (0,)), param_tendon=cat(p_tend, (0,), bool),
                    param_muscle=cat(p_mus, (0,), np.intp), spline=ops,
                    spline_kind=spline, closed=np.array(closed, dtype=bool),
                    rest_volume=np.zeros(m_count))
-    return replace(mm, rest_volume=volumes(mm, rest_v))
+    mm = replace(mm, rest_volume=volumes(mm, rest_v))
+    return replace(mm, tri_side=_facing(mm, rest_v, x, fr) > 0.5)
+
+
+def _rest_radial(frames, bind_node, w, local):
+    """(V,) m: length of each vertex's blended radial part at rest,
+    ``|(1 - w) F_a pxy_a + w F_b pxy_b|`` with the rest frames."""
+    if len(w) == 0:
+        return np.zeros(0)
+    ra = np.einsum("vij,vj->vi", frames[bind_node[:, 0], :, :2], local[:, 0, :2])
+    rb = np.einsum("vij,vj->vi", frames[bind_node[:, 1], :, :2], local[:, 1, :2])
+    return np.linalg.norm((1.0 - w)[:, None] * ra + w[:, None] * rb, axis=1)
 
 
 # ----------------------------------------------------------------------------
@@ -550,7 +576,8 @@ def _deform(mm, x, frames, k, parts=False):
     axial, radial = (np.empty((V, 3)), np.empty((V, 3))) if parts else (out, out)
     kernels.deform_vertices(np.ascontiguousarray(x, dtype=np.float64),
                             np.ascontiguousarray(frames, dtype=np.float64), mm.bind_node,
-                            mm.bind_weight, mm.bind_local, k, mm.vert_param, axial, radial, out,
+                            mm.bind_weight, mm.bind_local, mm.bind_radial, k, mm.vert_param,
+                            axial, radial, out,
                             parts)
     return (out, axial, radial) if parts else (out, None, None)
 
@@ -655,6 +682,35 @@ def deform_meshes(mesh_model: MeshModel, x, frames, elongation, rule: str = "vol
         return verts
     out[...] = verts
     return out
+
+
+def _facing(mm, vertices, x, frames) -> np.ndarray:
+    """(T,) cosine between each triangle's outward normal and the mean radial direction
+    of its vertices (the vertex minus its axial part, at these nodes and frames); 0
+    where either is degenerate (cap triangles at the axis)."""
+    _, _, radial = _deform(mm, x, frames, np.ones(len(mm.param_s)), parts=True)
+    v = np.asarray(vertices, dtype=np.float64)
+    t = mm.triangles
+    n = _cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+    r = radial[t].sum(axis=1)
+    den = np.sqrt(_dot(n, n) * _dot(r, r))
+    return np.where(den > 1e-300, _dot(n, r) / np.where(den > 1e-300, den, 1.0), 0.0)
+
+
+def inverted_triangles(mesh_model: MeshModel, x, frames, vertices) -> np.ndarray:
+    """(T,) bool: the side triangles (``tri_side``) that face inward at this posture --
+    whose outward normal points against the mean radial direction of their vertices
+    (cosine below 0), where at rest it is within 60 deg of it. A mesh that folds
+    over itself at a sharp bend, or whose segment collapses, turns such triangles
+    inside out.
+
+    x : (N, 3) m and frames : (N, 3, 3) of the posture; vertices : (V, 3) m its mesh
+    (:func:`deform_meshes`, any rule).
+    """
+    mm = mesh_model
+    if mm.tri_side is None or len(mm.triangles) == 0:
+        return np.zeros(len(mm.triangles), dtype=bool)
+    return mm.tri_side & (_facing(mm, vertices, x, frames) < 0.0)
 
 
 def volumes(mesh_model: MeshModel, vertices) -> np.ndarray:
