@@ -111,6 +111,11 @@ def cmd_render(args) -> int:
     return 0
 
 
+def cmd_import_osim(args) -> int:
+    from .io.osim import import_osim_main
+    return import_osim_main(args)
+
+
 def cmd_node(args) -> int:
     from .ros.node import main as node_main
     argv = ["muscle_node"]
@@ -194,6 +199,11 @@ def main(argv=None) -> int:
     p.add_argument("--fields", action="store_true", help="also draw the force fields")
     p.add_argument("--strain", action="store_true", help="colour the meshes by strain")
     p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("import-osim", help="convert an OpenSim model (.osim) into a scene YAML")
+    from .io.osim import add_arguments as add_osim_arguments
+    add_osim_arguments(p)
+    p.set_defaults(func=cmd_import_osim)
 
     p = sub.add_parser("demo", help="the main job: the node on the bundled arm, moving")
     from .ros.demo import add_arguments as add_demo_arguments

@@ -79,17 +79,21 @@ ROS_FROM_OPENSIM = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]
 #: Spring constant of one belly segment (N/m); the material stiffness EA written is this
 #: times the mean segment length (as doc/arm_scene.md does); tendon segments 150 x.
 BELLY_SPRING = 200.0
-TENDON_RATIO = 150.0
+TENDON_RATIO = 1.0
 #: Influence band (m) of a wrap field: at most this, and at most half the object's
 #: smallest radius.
 WRAP_INFLUENCE = 0.004
 #: A span gets dynamic nodes when its straight line comes this close (m) to a wrap
 #: object's surface at some sampled posture.
 WRAP_REACH = 0.005
-#: Spacing of the dynamic nodes of a wrapping span, as a fraction of the smallest radius
-#: of the objects it wraps (0.5: about 29 degrees of arc per segment), and their count.
-NODE_SPACING = 0.5
-MIN_WRAP_NODES, MAX_WRAP_NODES = 3, 24
+#: Spacing of the dynamic nodes of a wrapping span where an object can reach it (a
+#: fraction of the object's smallest radius: 0.3, about 17 degrees of arc per segment)
+#: and elsewhere on the span (radii); at most MAX_WRAP_NODES per span.
+NODE_SPACING_NEAR, NODE_SPACING_FAR = 0.3, 3.0
+MAX_WRAP_NODES = 40
+MIN_NEAR_NODES = 6
+#: Points per chord where the reach of a wrap object is sampled.
+CHORD_SAMPLES = 129
 #: Mesh radii bounds (m): tendon radius is a quarter of the belly radius within these.
 TENDON_RADIUS_RANGE = (0.002, 0.006)
 DEFAULT_BELLY_RADIUS = 0.008
@@ -805,19 +809,26 @@ def _skeleton_spec(bones, joints, rest) -> SkeletonSpec:
 
 
 def _wrap_clearance(pa, pb, inv_wrap, w: _Wrap) -> np.ndarray:
-    """Smallest distance (m, < 0 inside) of the chords pa-pb (P, 3) from a wrap surface
-    whose inverse frames are ``inv_wrap`` (P, 4, 4); sampled at 65 points per chord."""
-    t = np.linspace(0.0, 1.0, 65)[None, :, None]
+    """Distance (m, < 0 inside) from a wrap surface whose inverse frames are ``inv_wrap``
+    (P, 4, 4) of the chords pa-pb (P, 3), sampled at :data:`CHORD_SAMPLES` points: (P, S)."""
+    t = np.linspace(0.0, 1.0, CHORD_SAMPLES)[None, :, None]
     x = pa[:, None, :] * (1 - t) + pb[:, None, :] * t                     # (P, 65, 3)
     local = np.einsum("pij,pkj->pki", inv_wrap[:, :3, :3], x) + inv_wrap[:, None, :3, 3]
     if w.type == "WrapCylinder":
-        r, half = w.dims[0], 0.5 * w.dims[2]
+        r, half = w.dims[0], _capsule_half_length(w)
         d = np.hypot(local[..., 0], local[..., 1]) - r
-        d = np.where(np.abs(local[..., 2]) <= half + WRAP_REACH, d, np.inf)
+        d = np.where(np.abs(local[..., 2]) <= half, d, np.inf)
     else:
         rho = np.linalg.norm(local / w.dims, axis=-1)
         d = (rho - 1.0) * w.dims.min()
-    return d.min(axis=1)
+    return d
+
+
+def _capsule_half_length(w: _Wrap) -> float:
+    """Half-length (m) of the capsule standing in for a WrapCylinder: OpenSim wraps over
+    the infinite cylinder unless both tangent points lie beyond its length, so the
+    capsule reaches two radii past each end."""
+    return 0.5 * float(w.dims[2]) + 2.0 * float(w.dims[0])
 
 
 def _postures(skel: Skeleton, rest: np.ndarray, rng) -> np.ndarray:
@@ -847,7 +858,7 @@ def _push_out(p, w_frame, w: _Wrap, influence: float) -> np.ndarray:
     clearance = 0.25 * influence
     if w.type == "WrapCylinder":
         radial = math.hypot(local[0], local[1])
-        if abs(local[2]) > 0.5 * w.dims[2] or radial >= w.dims[0] + clearance:
+        if abs(local[2]) > _capsule_half_length(w) or radial >= w.dims[0] + clearance:
             return w_frame[:3, :3] @ local + w_frame[:3, 3]
         if radial < 1e-9:
             local[:2] = (w.dims[0], 0.0)
@@ -864,6 +875,36 @@ def _push_out(p, w_frame, w: _Wrap, influence: float) -> np.ndarray:
             rho = 1.0
         local *= target / rho
     return w_frame[:3, :3] @ local + w_frame[:3, 3]
+
+
+def _radius(w: _Wrap) -> float:
+    """Smallest radius (m) of a wrap object."""
+    return float(w.dims[:2].min() if w.type == "WrapCylinder" else w.dims.min())
+
+
+def _node_parameters(near: np.ndarray, length: float, radius: float) -> np.ndarray:
+    """Chord parameters (0 < t < 1) of a wrapping span's dynamic nodes: dense over the
+    part a wrap object can reach (``near``, (S,) bool at the chord samples), sparse
+    elsewhere."""
+    ts = np.linspace(0.0, 1.0, len(near))
+    idx = np.flatnonzero(near)
+    if len(idx) == 0:
+        t0, t1 = 0.0, 1.0
+    else:
+        t0, t1 = ts[max(idx[0] - 1, 0)], ts[min(idx[-1] + 1, len(ts) - 1)]
+    n_near = max(MIN_NEAR_NODES, math.ceil((t1 - t0) * length / (NODE_SPACING_NEAR * radius)))
+    n_before = math.ceil(t0 * length / (NODE_SPACING_FAR * radius))
+    n_after = math.ceil((1 - t1) * length / (NODE_SPACING_FAR * radius))
+    total = n_near + n_before + n_after
+    if total > MAX_WRAP_NODES:             # scale every part down, keep at least 3 near
+        f = MAX_WRAP_NODES / total
+        n_near = max(MIN_NEAR_NODES, int(n_near * f))
+        n_before, n_after = int(n_before * f), int(n_after * f)
+    parts = [np.linspace(0.0, t0, n_before + 1, endpoint=False)[1:] if n_before else [],
+             np.linspace(t0, t1, n_near + 2)[1:-1] if t0 > 0 or t1 < 1 else
+             np.linspace(0.0, 1.0, n_near + 2)[1:-1],
+             np.linspace(t1, 1.0, n_after + 1, endpoint=False)[1:] if n_after else []]
+    return np.concatenate([np.asarray(x, float) for x in parts])
 
 
 def _influence(w: _Wrap) -> float:
@@ -911,24 +952,22 @@ def _build(doc, m: _Model, axes: str, margin: str) -> dict:
                           "comment": f"{p.name}" + (f" ({p.kind})" if free else "")})
             if i == len(mu.points) - 1:
                 break
-            wrapping = []
+            wrapping, near = [], np.zeros(CHORD_SAMPLES, bool)
             for wname, first, last in mu.wraps:
                 if not first <= i < last:
                     continue
                 w = m.wraps[wname]
                 inv = invert(wrap_frame(w, bone_tfs[:, bidx[w.body]]))
-                if _wrap_clearance(world[:, i], world[:, i + 1], inv, w).min() < WRAP_REACH:
+                d = _wrap_clearance(world[:, i], world[:, i + 1], inv, w)
+                if d.min() < WRAP_REACH:
                     wrapping.append(w)
+                    near |= (d < _radius(w)).any(axis=0)
             if not wrapping:
                 continue
             q = mu.points[i + 1]
             a, b = pos, to_rest(q.body, q.location)
-            r_min = min(float(w.dims[:2].min() if w.type == "WrapCylinder" else w.dims.min())
-                        for w in wrapping)
-            n = int(np.clip(math.ceil(np.linalg.norm(b - a) / (NODE_SPACING * r_min)) - 1,
-                            MIN_WRAP_NODES, MAX_WRAP_NODES))
-            for k in range(1, n + 1):
-                t = k / (n + 1)
+            for t in _node_parameters(near, float(np.linalg.norm(b - a)),
+                                      min(_radius(w) for w in wrapping)):
                 x = a * (1 - t) + b * t
                 for w in wrapping:
                     x = _push_out(x, wrap_frame(w, bone_rest[bidx[w.body]]), w, _influence(w))
@@ -996,7 +1035,7 @@ def _muscle_doc(mu: _Muscle, nodes: list[dict]) -> dict:
         if len(n["bones"]) == 1:
             d["bone"] = next(iter(n["bones"]))
         else:
-            d["bones"] = {b: round(w, 4) for b, w in n["bones"].items()}
+            d["bones"] = {b: round(float(w), 4) for b, w in n["bones"].items()}
         d["dynamic"] = bool(n["dynamic"])
         out_nodes.append(d)
     return {"name": mu.name,
@@ -1019,7 +1058,7 @@ def _field_doc(w: _Wrap, frame: np.ndarray, muscles: list[str], margin: str) -> 
          "rpy": _round(_rpy(frame[:3, :3]), 9)}
     if w.type == "WrapCylinder":
         r = float(w.dims[0]) - (h if margin == "surface" else 0.0)
-        d.update(shape="capsule", radius=round(r, 7), half_length=round(0.5 * float(w.dims[2]), 7))
+        d.update(shape="capsule", radius=round(r, 7), half_length=round(_capsule_half_length(w), 7))
     else:
         s = float(w.dims.min())
         scale = 1.0 / (1.0 + h / s) if margin == "surface" else 1.0
@@ -1180,3 +1219,42 @@ def write_scene(model_path, out_path, **options) -> dict:
     with open(out_path, "w", encoding="utf-8") as f:
         f.write(text)
     return scene
+
+
+# ----------------------------------------------------------------------------
+# Command line (muscle-ros import-osim)
+# ----------------------------------------------------------------------------
+def add_arguments(p) -> None:
+    """The ``muscle-ros import-osim`` arguments."""
+    p.description = ("Convert an OpenSim 4 model into a scene YAML: bodies become bones, "
+                     "joints become joints named after the OpenSim coordinates, path points "
+                     "become nodes bound to their bodies, wrap objects become fields "
+                     "(doc/osim.md). Check the result with `muscle-ros check SCENE`.")
+    p.add_argument("model", help="the .osim file")
+    p.add_argument("--out", required=True, help="the scene YAML to write")
+    p.add_argument("--approximate", action="store_true",
+                   help="make conditional and moving path points dynamic nodes, leave out "
+                        "tori and ignore constraints, instead of refusing the model")
+    p.add_argument("--axes", choices=("ros", "opensim"), default="ros",
+                   help="scene frame: ros (z up, default) or opensim (ground, y up)")
+    p.add_argument("--margin", choices=("surface", "outside"), default="surface",
+                   help="wrap fields: influence band ending on the OpenSim surface (default) "
+                        "or starting at it")
+
+
+def import_osim_main(args) -> int:
+    """``muscle-ros import-osim``: 0 when the scene was written, 1 on a refused model."""
+    import sys
+    try:
+        scene = write_scene(args.model, args.out, approximate=args.approximate,
+                            axes=args.axes, margin=args.margin)
+    except (OsimError, OSError) as exc:
+        print(f"muscle-ros import-osim: {exc}", file=sys.stderr)
+        return 1
+    n_dyn = sum(n["dynamic"] for m in scene["muscles"] for n in m["nodes"])
+    print(f"wrote {args.out}: {len(scene['skeleton']['bones'])} bones, "
+          f"{len(scene['skeleton']['joints'])} joints, {len(scene['muscles'])} muscles "
+          f"({n_dyn} dynamic nodes), {len(scene['fields'])} fields")
+    for a in scene["_header"]["approximations"]:
+        print(f"  approximated: {a}")
+    return 0

@@ -1,0 +1,179 @@
+"""An imported OpenSim model against OpenSim itself: muscle lengths, moment arms and cost.
+
+``python -m muscle_ros.bench.osim_compare MODEL.osim`` imports the model
+(:func:`muscle_ros.io.osim.import_osim`, or reads ``--scene``), sweeps coordinates in
+OpenSim and in the scene (quasi-static, each posture warm-started from the last, the
+sweep reached from rest in small steps), and prints per muscle and sweep the worst
+length error and the worst moment-arm error, both signed (scene - OpenSim) at the
+posture where the magnitude is largest. The moment arm is ``-dL/dq`` by central
+differences of the same samples in both (``--step-deg``, 1 deg by default). It also
+times one posture of each (OpenSim: set the coordinates, realise positions, read every
+muscle's length; the scene: one update with meshes) in the same run, and prints the
+ratio with the absolute figures labelled with the machine.
+
+The ``opensim`` package (4.6 on PyPI) is an optional peer, never a dependency of the
+importer: without it this script stops with a message. Default sweeps are arm26's:
+``r_elbow_flex`` 0..130 deg and ``r_shoulder_elev`` -60..90 deg (``--sweep
+COORD:FROM:TO`` in degrees, repeatable, for other models).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+DEFAULT_SWEEPS = (("r_elbow_flex", 0.0, 130.0), ("r_shoulder_elev", -60.0, 90.0))
+
+
+def _opensim():
+    try:
+        import opensim  # noqa: F401  -- the optional peer
+    except ImportError as exc:
+        raise SystemExit("osim_compare needs the OpenSim python package (pip install "
+                         f"opensim==4.6), an optional peer of muscle_ros: {exc}") from None
+    return opensim
+
+
+def opensim_lengths(model_path: str, coordinate: str, values: np.ndarray, muscles):
+    """OpenSim's path lengths (len(values), len(muscles)) m over one coordinate sweep (rad),
+    the other coordinates at their defaults, and the seconds per posture."""
+    osim = _opensim()
+    model = osim.Model(model_path)
+    state = model.initSystem()
+    coord = model.getCoordinateSet().get(coordinate)
+    forces = [osim.PathActuator.safeDownCast(model.getForceSet().get(m)) or
+              model.getMuscles().get(m) for m in muscles]
+    paths = [f.getGeometryPath() for f in forces]
+    out = np.empty((len(values), len(muscles)))
+    start = time.perf_counter()
+    for i, v in enumerate(values):
+        coord.setValue(state, float(v), False)
+        model.realizePosition(state)
+        out[i] = [p.getLength(state) for p in paths]
+    return out, (time.perf_counter() - start) / len(values)
+
+
+def scene_lengths(scene, coordinate: str, values: np.ndarray, muscles, approach: int = 60):
+    """The scene's lengths (len(values), len(muscles)) m over one sweep, reached from rest
+    in ``approach`` steps; the seconds per update; the number of unconverged updates and of
+    non-finite values."""
+    rest = {coordinate: 0.0}
+    scene.update(rest)
+    for v in np.linspace(0.0, values[0], approach):
+        scene.update({coordinate: float(v)})
+    for v in values[:5]:                                   # compile and warm up
+        scene.update({coordinate: float(v)})
+    scene.update({coordinate: float(values[0])})
+    out = np.empty((len(values), len(muscles)))
+    unconverged = nonfinite = 0
+    start = time.perf_counter()
+    for i, v in enumerate(values):
+        r = scene.update({coordinate: float(v)})
+        unconverged += not r.converged
+        out[i] = [r[m].length for m in muscles]
+        nonfinite += int(not np.isfinite(r.arrays.nodes).all())
+    per = (time.perf_counter() - start) / len(values)
+    for v in np.linspace(values[-1], 0.0, approach):     # back to rest for the next sweep
+        scene.update({coordinate: float(v)})
+    return out, per, unconverged, nonfinite
+
+
+def _worst(err: np.ndarray) -> np.ndarray:
+    """Per column, the signed value of largest magnitude."""
+    idx = np.argmax(np.abs(err), axis=0)
+    return err[idx, np.arange(err.shape[1])]
+
+
+def compare(model_path: str, scene_path: str | None = None, sweeps=DEFAULT_SWEEPS,
+            step_deg: float = 1.0, margin: str = "surface") -> dict:
+    """Every figure of the comparison as a mapping (lengths in m, angles in deg)."""
+    from ..io.osim import import_osim, scene_document
+    from ..io.scene_file import load_scene_file, read_scene
+    from ..model.scene import Scene
+
+    if scene_path:
+        spec = load_scene_file(scene_path)
+    else:
+        spec = read_scene(scene_document(import_osim(model_path, margin=margin)), ".",
+                          source=model_path)
+    scene = Scene(spec)
+    muscles = [m.name for m in spec.muscles]
+    report = {"model": os.path.basename(model_path), "scene": scene_path or "imported",
+              "margin": margin, "step_deg": step_deg, "machine": _machine(), "sweeps": {}}
+    for coordinate, lo, hi in sweeps:
+        deg = np.arange(lo, hi + 1e-9, step_deg)
+        q = np.radians(deg)
+        ref, t_osim = opensim_lengths(model_path, coordinate, q, muscles)
+        ours, t_ours, unconverged, nonfinite = scene_lengths(scene, coordinate, q, muscles)
+        ma_ref = -np.gradient(ref, q, axis=0)
+        ma_ours = -np.gradient(ours, q, axis=0)
+        report["sweeps"][coordinate] = {
+            "range_deg": [lo, hi], "postures": len(q),
+            "worst_length_error_m": dict(zip(muscles, _worst(ours - ref).tolist())),
+            "worst_moment_arm_error_m": dict(zip(muscles, _worst(ma_ours - ma_ref).tolist())),
+            "opensim_length_range_m": {m: [float(ref[:, i].min()), float(ref[:, i].max())]
+                                       for i, m in enumerate(muscles)},
+            "unconverged_updates": unconverged, "nonfinite_updates": nonfinite,
+            "seconds_per_posture": {"opensim": t_osim, "scene": t_ours},
+        }
+    return report
+
+
+def _machine() -> str:
+    return f"{platform.machine()} {platform.processor() or ''} {os.cpu_count()} cpus".strip()
+
+
+def print_report(report: dict) -> None:
+    sweeps = report["sweeps"]
+    names = list(next(iter(sweeps.values()))["worst_length_error_m"])
+    cols = []
+    for c, s in sweeps.items():
+        cols += [(f"{c} length", s["worst_length_error_m"]),
+                 (f"{c} moment arm", s["worst_moment_arm_error_m"])]
+    print(f"{report['model']} imported ({report['margin']} margin) against OpenSim; worst "
+          f"error (scene - OpenSim) in mm over each sweep, {report['step_deg']:g} deg steps")
+    print(f"{'muscle':<12}" + "".join(f"{h:>28}" for h, _ in cols))
+    for n in names:
+        print(f"{n:<12}" + "".join(f"{v[n] * 1e3:>+28.2f}" for _, v in cols))
+    for c, s in sweeps.items():
+        t = s["seconds_per_posture"]
+        print(f"{c} {s['range_deg'][0]:g}..{s['range_deg'][1]:g} deg: {s['postures']} "
+              f"postures, {s['unconverged_updates']} unconverged, {s['nonfinite_updates']} "
+              f"non-finite; per posture: OpenSim {t['opensim'] * 1e6:.0f} us, scene "
+              f"{t['scene'] * 1e6:.0f} us (ratio scene/OpenSim {t['scene'] / t['opensim']:.2f})")
+    print(f"machine: {report['machine']} (timings on a shared, loaded machine)")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m muscle_ros.bench.osim_compare",
+                                description=__doc__.split("\n\n")[0])
+    p.add_argument("model", help="the .osim file")
+    p.add_argument("--scene", default=None, help="a scene YAML (default: import the model)")
+    p.add_argument("--margin", choices=("surface", "outside"), default="surface")
+    p.add_argument("--step-deg", type=float, default=1.0)
+    p.add_argument("--sweep", action="append", default=None, metavar="COORD:FROM:TO",
+                   help="a coordinate sweep in degrees (default: arm26's elbow and shoulder)")
+    p.add_argument("--json", default=None, help="also write every figure to this JSON file")
+    args = p.parse_args(argv)
+    sweeps = DEFAULT_SWEEPS
+    if args.sweep:
+        sweeps = []
+        for s in args.sweep:
+            c, lo, hi = s.rsplit(":", 2)
+            sweeps.append((c, float(lo), float(hi)))
+    report = compare(args.model, args.scene, sweeps, args.step_deg, args.margin)
+    print_report(report)
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(report, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
