@@ -1061,7 +1061,10 @@ def _field_doc(w: _Wrap, frame: np.ndarray, muscles: list[str], margin: str) -> 
         d.update(shape="capsule", radius=round(r, 7), half_length=round(_capsule_half_length(w), 7))
     else:
         s = float(w.dims.min())
-        scale = 1.0 / (1.0 + h / s) if margin == "surface" else 1.0
+        # the core's distance is s_f (rho - 1) with s_f the field's smallest radius: radii
+        # scaled by c = 1 - h/s put the band's edge (d = h) at rho_f = 1 + h/s_f, i.e. on the
+        # OpenSim surface along every axis
+        scale = 1.0 - h / s if margin == "surface" else 1.0
         d.update(shape="ellipsoid", radii=_round(w.dims * scale))
     d.update(strength=1.0e4, influence=round(h, 6), muscles=list(muscles))
     d["_comment"] = (f"{w.type} '{w.name}' on {w.body}, " + (
