@@ -83,6 +83,8 @@ TENDON_RATIO = 1.0
 #: Influence band (m) of a wrap field: at most this, and at most half the object's
 #: smallest radius.
 WRAP_INFLUENCE = 0.004
+#: Strength (N/m) of a wrap field (the scene format's default).
+WRAP_STRENGTH = 3.0e4
 #: A span gets dynamic nodes when its straight line comes this close (m) to a wrap
 #: object's surface at some sampled posture.
 WRAP_REACH = 0.005
@@ -94,6 +96,8 @@ MAX_WRAP_NODES = 40
 MIN_NEAR_NODES = 6
 #: Points per chord where the reach of a wrap object is sampled.
 CHORD_SAMPLES = 129
+#: The taut string that places a wrapping span's dynamic nodes: points and iterations.
+STRING_SAMPLES, STRING_ITERATIONS = 65, 1500
 #: Mesh radii bounds (m): tendon radius is a quarter of the belly radius within these.
 TENDON_RADIUS_RANGE = (0.002, 0.006)
 DEFAULT_BELLY_RADIUS = 0.008
@@ -846,35 +850,62 @@ def _postures(skel: Skeleton, rest: np.ndarray, rng) -> np.ndarray:
     return np.array(out).reshape(-1, len(rest))
 
 
-def _push_out(p, w_frame, w: _Wrap, influence: float) -> np.ndarray:
-    """A rest node at ``p`` moved out of a wrap object (to its surface plus a little,
-    on the quadrant's side), or left where it is when it is outside."""
-    local = invert(w_frame)[:3, :3] @ p + invert(w_frame)[:3, 3]
+def _push_out(x: np.ndarray, w_frame: np.ndarray, w: _Wrap, clearance: float) -> np.ndarray:
+    """Points ``x`` (S, 3) moved out of a wrap object to its surface plus ``clearance``
+    (radially; a point on the wrong side of a quadrant is mirrored to its side first, so
+    the string starts on the side OpenSim wraps on); points outside are left alone."""
+    inv = invert(w_frame)
+    local = x @ inv[:3, :3].T + inv[:3, 3]
     if w.quadrant != "all":
         k = "xyz".index(w.quadrant[-1])
         sign = -1.0 if w.quadrant.startswith("-") else 1.0
-        if local[k] * sign < 0:
-            local[k] = -local[k]
-    clearance = 0.25 * influence
+        wrong = local[:, k] * sign < 0
+        if w.type == "WrapCylinder":
+            wrong &= (np.hypot(local[:, 0], local[:, 1]) < w.dims[0] + clearance) & (
+                np.abs(local[:, 2]) <= _capsule_half_length(w))
+        else:
+            wrong &= np.linalg.norm(local / w.dims, axis=1) < 1.0 + clearance / w.dims.min()
+        local[wrong, k] = -local[wrong, k]
     if w.type == "WrapCylinder":
-        radial = math.hypot(local[0], local[1])
-        if abs(local[2]) > _capsule_half_length(w) or radial >= w.dims[0] + clearance:
-            return w_frame[:3, :3] @ local + w_frame[:3, 3]
-        if radial < 1e-9:
-            local[:2] = (w.dims[0], 0.0)
-            radial = w.dims[0]
-        local[:2] *= (w.dims[0] + clearance) / radial
+        radial = np.hypot(local[:, 0], local[:, 1])
+        target = w.dims[0] + clearance
+        inside = (radial < target) & (np.abs(local[:, 2]) <= _capsule_half_length(w))
+        centre = inside & (radial < 1e-9)
+        local[centre, 0], radial[centre] = target, target
+        local[inside, :2] *= (target / radial[inside])[:, None]
     else:
-        rho = float(np.linalg.norm(local / w.dims))
+        rho = np.linalg.norm(local / w.dims, axis=1)
         target = 1.0 + clearance / w.dims.min()
-        if rho >= target:
-            return w_frame[:3, :3] @ local + w_frame[:3, 3]
-        if rho < 1e-9:
-            local = np.zeros(3)
-            local[int(np.argmin(w.dims))] = w.dims.min()
-            rho = 1.0
-        local *= target / rho
-    return w_frame[:3, :3] @ local + w_frame[:3, 3]
+        inside = rho < target
+        centre = inside & (rho < 1e-9)
+        local[centre] = np.eye(3)[int(np.argmin(w.dims))] * w.dims.min()
+        rho[centre] = 1.0
+        local[inside] *= (target / rho[inside])[:, None]
+    return local @ w_frame[:3, :3].T + w_frame[:3, 3]
+
+
+def _taut_string(a, b, obstacles, samples: int = STRING_SAMPLES,
+                 iterations: int = STRING_ITERATIONS) -> np.ndarray:
+    """A string (samples, 3) from ``a`` to ``b`` pulled taut around ``obstacles`` ((frame,
+    wrap) pairs) at rest: the chord, then alternately pushed out of every object and
+    smoothed (each inner point to the mean of its neighbours), which shortens it onto the
+    obstacle the way a line under tension lies. The dynamic nodes are placed along it at
+    even arc length, so that the relaxed line starts on the wrap and on its side."""
+    t = np.linspace(0.0, 1.0, samples)[:, None]
+    x = a * (1 - t) + b * t
+    for k in range(iterations):
+        for frame, w in obstacles:
+            x = _push_out(x, frame, w, 0.25 * _influence(w))
+        if k < iterations - 1:
+            x[1:-1] = 0.5 * (x[:-2] + x[2:])
+    return x
+
+
+def _along(string: np.ndarray, fractions: np.ndarray) -> np.ndarray:
+    """Points at the given arc-length fractions (0..1) of a polyline (S, 3)."""
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(string, axis=0), axis=1))])
+    u = np.asarray(fractions) * s[-1]
+    return np.stack([np.interp(u, s, string[:, i]) for i in range(3)], axis=1)
 
 
 def _radius(w: _Wrap) -> float:
@@ -966,11 +997,11 @@ def _build(doc, m: _Model, axes: str, margin: str) -> dict:
                 continue
             q = mu.points[i + 1]
             a, b = pos, to_rest(q.body, q.location)
-            for t in _node_parameters(near, float(np.linalg.norm(b - a)),
-                                      min(_radius(w) for w in wrapping)):
-                x = a * (1 - t) + b * t
-                for w in wrapping:
-                    x = _push_out(x, wrap_frame(w, bone_rest[bidx[w.body]]), w, _influence(w))
+            ts = _node_parameters(near, float(np.linalg.norm(b - a)),
+                                  min(_radius(w) for w in wrapping))
+            string = _taut_string(a, b, [(wrap_frame(w, bone_rest[bidx[w.body]]), w)
+                                         for w in wrapping])
+            for t, x in zip(ts, _along(string, ts)):
                 weights = {p.body: 1.0} if p.body == q.body else {p.body: 1.0 - t, q.body: t}
                 nodes.append({"position": x, "bones": weights, "dynamic": True,
                               "comment": f"wraps {', '.join(w.name for w in wrapping)}"})
@@ -1066,7 +1097,7 @@ def _field_doc(w: _Wrap, frame: np.ndarray, muscles: list[str], margin: str) -> 
         # OpenSim surface along every axis
         scale = 1.0 - h / s if margin == "surface" else 1.0
         d.update(shape="ellipsoid", radii=_round(w.dims * scale))
-    d.update(strength=1.0e4, influence=round(h, 6), muscles=list(muscles))
+    d.update(strength=WRAP_STRENGTH, influence=round(h, 6), muscles=list(muscles))
     d["_comment"] = (f"{w.type} '{w.name}' on {w.body}, " + (
         f"r {w.dims[0] * 1e3:.3g} mm, length {w.dims[2] * 1e3:.3g} mm" if w.type == "WrapCylinder"
         else f"radii {', '.join(f'{x * 1e3:.3g}' for x in w.dims)} mm") +
