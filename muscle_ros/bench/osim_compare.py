@@ -28,6 +28,8 @@ import time
 
 import numpy as np
 
+#: A step in OpenSim's length this far (m) beyond its neighbours' is a jump of its path.
+JUMP_THRESHOLD = 0.3e-3
 DEFAULT_SWEEPS = (("r_elbow_flex", 0.0, 130.0), ("r_shoulder_elev", -60.0, 90.0))
 
 
@@ -79,9 +81,25 @@ def scene_lengths(scene, coordinate: str, values: np.ndarray, muscles, approach:
         out[i] = [r[m].length for m in muscles]
         nonfinite += int(not np.isfinite(r.arrays.nodes).all())
     per = (time.perf_counter() - start) / len(values)
-    for v in np.linspace(values[-1], 0.0, approach):     # back to rest for the next sweep
+    start = time.perf_counter()                            # the lines alone, no meshes
+    for v in values[::-1]:
+        scene.update({coordinate: float(v)}, meshes=False)
+    per_lines = (time.perf_counter() - start) / len(values)
+    for v in np.linspace(values[0], 0.0, approach):       # back to rest for the next sweep
         scene.update({coordinate: float(v)})
-    return out, per, unconverged, nonfinite
+    return out, (per, per_lines), unconverged, nonfinite
+
+
+def _jumps(lengths: np.ndarray, threshold: float = JUMP_THRESHOLD) -> np.ndarray:
+    """(P-1, M) bool: steps where a length changes by more than ``threshold`` (m) beyond
+    the median change of its neighbouring steps -- a discontinuity of the path (OpenSim's
+    wrapping switches on or off abruptly), where -dL/dq has no meaning."""
+    d = np.diff(lengths, axis=0)
+    out = np.zeros_like(d, dtype=bool)
+    for i in range(len(d)):
+        local = np.median(d[max(0, i - 5):i + 6], axis=0)
+        out[i] = np.abs(d[i] - local) > threshold
+    return out
 
 
 def _worst(err: np.ndarray) -> np.ndarray:
@@ -113,14 +131,25 @@ def compare(model_path: str, scene_path: str | None = None, sweeps=DEFAULT_SWEEP
         ours, t_ours, unconverged, nonfinite = scene_lengths(scene, coordinate, q, muscles)
         ma_ref = -np.gradient(ref, q, axis=0)
         ma_ours = -np.gradient(ours, q, axis=0)
+        jumps = _jumps(ref)
+        smooth = np.ones_like(ref, dtype=bool)        # postures whose central difference
+        for i, j in zip(*np.nonzero(jumps)):          # does not straddle an OpenSim jump
+            smooth[max(i - 1, 0):i + 3, j] = False
+        ma_err = np.where(smooth, ma_ours - ma_ref, 0.0)
         report["sweeps"][coordinate] = {
             "range_deg": [lo, hi], "postures": len(q),
             "worst_length_error_m": dict(zip(muscles, _worst(ours - ref).tolist())),
             "worst_moment_arm_error_m": dict(zip(muscles, _worst(ma_ours - ma_ref).tolist())),
+            "worst_moment_arm_error_away_from_jumps_m": dict(zip(muscles,
+                                                                 _worst(ma_err).tolist())),
+            "opensim_jumps": {m: [[float(deg[i + 1]), float(ref[i + 1, j] - ref[i, j])]
+                                  for i in np.flatnonzero(jumps[:, j])]
+                              for j, m in enumerate(muscles)},
             "opensim_length_range_m": {m: [float(ref[:, i].min()), float(ref[:, i].max())]
                                        for i, m in enumerate(muscles)},
             "unconverged_updates": unconverged, "nonfinite_updates": nonfinite,
-            "seconds_per_posture": {"opensim": t_osim, "scene": t_ours},
+            "seconds_per_posture": {"opensim": t_osim, "scene": t_ours[0],
+                                    "scene_lines_only": t_ours[1]},
         }
     return report
 
@@ -135,18 +164,25 @@ def print_report(report: dict) -> None:
     cols = []
     for c, s in sweeps.items():
         cols += [(f"{c} length", s["worst_length_error_m"]),
-                 (f"{c} moment arm", s["worst_moment_arm_error_m"])]
+                 (f"{c} moment arm", s["worst_moment_arm_error_m"]),
+                 ("(away from jumps)", s["worst_moment_arm_error_away_from_jumps_m"])]
     print(f"{report['model']} imported ({report['margin']} margin) against OpenSim; worst "
           f"error (scene - OpenSim) in mm over each sweep, {report['step_deg']:g} deg steps")
-    print(f"{'muscle':<12}" + "".join(f"{h:>28}" for h, _ in cols))
+    print(f"{'muscle':<12}" + "".join(f"{h:>27}" for h, _ in cols))
     for n in names:
-        print(f"{n:<12}" + "".join(f"{v[n] * 1e3:>+28.2f}" for _, v in cols))
+        print(f"{n:<12}" + "".join(f"{v[n] * 1e3:>+27.2f}" for _, v in cols))
     for c, s in sweeps.items():
         t = s["seconds_per_posture"]
         print(f"{c} {s['range_deg'][0]:g}..{s['range_deg'][1]:g} deg: {s['postures']} "
               f"postures, {s['unconverged_updates']} unconverged, {s['nonfinite_updates']} "
               f"non-finite; per posture: OpenSim {t['opensim'] * 1e6:.0f} us, scene "
-              f"{t['scene'] * 1e6:.0f} us (ratio scene/OpenSim {t['scene'] / t['opensim']:.2f})")
+              f"{t['scene'] * 1e6:.0f} us with meshes, {t['scene_lines_only'] * 1e6:.0f} us lines "
+              f"only (ratio to OpenSim {t['scene'] / t['opensim']:.2f}, "
+              f"{t['scene_lines_only'] / t['opensim']:.2f})")
+        for m, js in s["opensim_jumps"].items():
+            if js:
+                print(f"  OpenSim's {m} path jumps at " + ", ".join(
+                    f"{d:g} deg ({x * 1e3:+.2f} mm)" for d, x in js))
     print(f"machine: {report['machine']} (timings on a shared, loaded machine)")
 
 
