@@ -147,8 +147,8 @@ def test_pin_and_weld_joints_become_a_revolute_named_after_the_coordinate_and_a_
 
 
 def test_a_pin_joint_moves_a_bound_point_as_opensim_kinematics_says():
-    """Pin about z of a joint frame rotated 90 deg about x: the rotation axis is OpenSim's
-    -y there, i.e. the scene's z... checked against the formula p = J Rz(q) J^-1 p0."""
+    """A pin about z of a joint frame rotated 90 deg about x: a point of the child moves
+    as p = o + Rx(90) Rz(q) p_local, in ground coordinates."""
     text = model(joints=weld() + pin(rpy=f"{math.pi / 2} 0 0"))
     _, _, sc = compiled(text, axes="opensim")
     q = 0.7
@@ -184,11 +184,8 @@ def test_custom_joint_with_intercept_negative_slope_and_constant_offsets():
         angle = -q + 0.3
         rz = np.array([[math.cos(angle), -math.sin(angle), 0],
                        [math.sin(angle), math.cos(angle), 0], [0, 0, 1]])
-        rest = np.array([[math.cos(0.3), -math.sin(0.3), 0],
-                         [math.sin(0.3), math.cos(0.3), 0], [0, 0, 1]])
         expected = np.array([0.01, 0.7, 0]) + rz @ np.array([0.02, -0.05, 0])
         assert np.allclose(node_positions(res, "flexor")[-1], expected, atol=1e-9), q
-        del rest
 
 
 def test_custom_joint_coordinate_driving_two_axes_gives_a_mimic_and_translations_come_first():
@@ -208,6 +205,69 @@ def test_custom_joint_coordinate_driving_two_axes_gives_a_mimic_and_translations
     # X = translate(0.02 q along the parent's x) then rotate
     expected = np.array([0.02 * q, 0.7, 0]) + rz @ np.array([0.02, -0.05, 0])
     assert np.allclose(node_positions(res, "flexor")[-1], expected, atol=1e-9)
+
+
+def test_a_mimic_of_a_coordinate_whose_named_axis_has_slope_minus_one():
+    """The named joint's value is the coordinate (its axis flipped); the mimic follows the
+    coordinate with its own slope, not the flipped one."""
+    axes = [axis("rotation1", "0 0 1"), axis("rotation2", "0 1 0", "b", linear(-1)),
+            axis("rotation3", "1 0 0"), axis("translation1", "1 0 0"),
+            axis("translation2", "0 1 0"), axis("translation3", "0 0 1", "b", linear(0.03))]
+    text = model(joints=weld() + custom(axes=axes, coords=coordinate("b")))
+    scene, _, sc = compiled(text, axes="opensim")
+    mimic = {j["name"]: j for j in scene["skeleton"]["joints"]}["elbow_translation3"]["mimic"]
+    assert mimic["multiplier"] == 0.03
+    for b in (-0.9, 0.4, 1.3):
+        ry = np.array([[math.cos(-b), 0, math.sin(-b)], [0, 1, 0],
+                       [-math.sin(-b), 0, math.cos(-b)]])
+        expected = np.array([0.0, 0.7, 0.03 * b]) + ry @ np.array([0.02, -0.05, 0.0])
+        assert np.allclose(node_positions(sc.update({"b": b}), "flexor")[-1], expected,
+                           atol=1e-9), b
+
+
+def test_joint_kinematics_match_opensim_when_it_is_installed(tmp_path):
+    """Pin, Gimbal, Universal and a three-coordinate CustomJoint (non-orthogonal axes,
+    intercepts, coordinate-driven and constant translations) against OpenSim's own
+    PathPoint.getLocationInGround at random postures. OpenSim is an optional peer."""
+    osim = pytest.importorskip("opensim", reason="the opensim package (an optional peer, "
+                                                 "pip install opensim==4.6) is not installed")
+    cases = [
+        weld() + pin(rpy="0.3 -0.5 1.1", coord="a"),
+        weld() + pin(tag="GimbalJoint", rpy="0.3 0.2 0.1",
+                     coords=coordinate("a") + coordinate("b") + coordinate("c")),
+        weld() + pin(tag="UniversalJoint", rpy="0.3 0.2 0.1",
+                     coords=coordinate("a") + coordinate("b")),
+        weld() + custom(axes=[
+            axis("rotation1", "0.2 0 1", "a", linear(1, 0.1)),
+            axis("rotation2", "0 1 0.3", "b", linear(-1)), axis("rotation3", "1 0 0", "c",
+                                                                 linear(1)),
+            axis("translation1", "1 0 0", "a", linear(0.05)),
+            axis("translation2", "0 1 0", "", "<Constant name='function'><value>0.02"
+                 "</value></Constant>"),
+            axis("translation3", "0 0 1", "b", linear(0.03))],
+            coords=coordinate("a") + coordinate("b") + coordinate("c"))]
+    pts = [point("O", "upper", "0.02 -0.1 0.01"), point("I", "lower", "0.03 -0.05 0.02")]
+    rng = np.random.default_rng(3)
+    for joints in cases:
+        text = model(joints=joints, muscles=muscle(points=pts)).replace(
+            "</WrapObjectSet></Body>", "</WrapObjectSet><mass>1</mass>"
+            "<inertia>0.01 0.01 0.01 0 0 0</inertia></Body>")     # OpenSim needs masses
+        path = tmp_path / "fk.osim"
+        path.write_text(text)
+        m = osim.Model(str(path))
+        state = m.initSystem()
+        names = [m.getCoordinateSet().get(i).getName()
+                 for i in range(m.getCoordinateSet().getSize())]
+        _, _, sc = compiled(text, axes="opensim")
+        end = m.getMuscles().get(0).getGeometryPath().getPathPointSet().get(1)
+        for _ in range(10):
+            q = {n: float(rng.uniform(-1.5, 1.5)) for n in names}
+            for n, v in q.items():
+                m.getCoordinateSet().get(n).setValue(state, v, False)
+            m.realizePosition(state)
+            g = osim.PathPoint.safeDownCast(end).getLocationInGround(state)
+            ours = node_positions(sc.update(q), "flexor")[-1]
+            assert np.allclose(ours, [g.get(0), g.get(1), g.get(2)], atol=1e-6)
 
 
 def test_slider_universal_gimbal_and_locked_coordinates():
@@ -339,6 +399,9 @@ REFUSED = {
                                                    linear(1))],
                                         coords=coordinate("elbow_flex") + coordinate("b")),
                         "axis rotation1: driven by 2 coordinates"),
+    "misnamed function": (weld() + custom(axes=[axis("rotation1", "0 0 1", "elbow_flex",
+                                                     linear(1).replace("'function'", "'f'"))]),
+                          "<LinearFunction name='f'> must be named 'function'"),
     "slope 2 only": (weld() + custom(axes=[axis("rotation1", "0 0 1", "elbow_flex",
                                                 linear(2))]),
                      "coordinate 'elbow_flex' drives no axis with slope +-1"),

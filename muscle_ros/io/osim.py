@@ -76,8 +76,12 @@ SPECIFIC_TENSION = 61.0e4
 #: Rotation from OpenSim ground coordinates (x forward, y up, z right) to the ROS scene
 #: frame (x forward, y left, z up): p_ros = M p_osim.
 ROS_FROM_OPENSIM = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
-#: Spring constant of one belly segment (N/m); the material stiffness EA written is this
-#: times the mean segment length (as doc/arm_scene.md does); tendon segments 150 x.
+#: Spring constant of one segment (N/m); the material stiffness EA written is this times
+#: the muscle's mean segment length (as doc/arm_scene.md does). Tendon segments get the
+#: same EA: the bound path points split a line into spans that are independent, so the
+#: stiffness only sets how hard a stretched span presses on its wrap field, and a stiff
+#: tendon span (150 x) pressed the arm26 triceps 4 mm into theirs. The tendon flag then
+#: only shapes the mesh.
 BELLY_SPRING = 200.0
 TENDON_RATIO = 1.0
 #: Influence band (m) of a wrap field: at most this, and at most half the object's
@@ -604,6 +608,9 @@ def _custom_axes(doc, jel, jname, what, coordinates) -> list[_Axis]:
         fns = [c for c in ta if c.tag not in ("coordinates", "axis")]
         if len(fns) > 1:
             raise doc.error(f"{awhat}: expected one function, found {len(fns)}", ta)
+        if fns and fns[0].get("name", "function") != "function":
+            raise doc.error(f"{awhat}: <{fns[0].tag} name='{fns[0].get('name')}'> must be "
+                            "named 'function' (OpenSim ignores it otherwise)", fns[0])
         slope, intercept = _function(doc, fns[0] if fns else None, awhat, coords)
         coord = coords[0] if coords and slope != 0.0 else None
         kind = "rev" if label.startswith("rotation") else "pri"
@@ -797,9 +804,10 @@ def _skeleton(doc, m: _Model, to_scene: np.ndarray):
                 add(_SceneJoint(c.name, jtype, link, child, acc, a.axis * math.copysign(
                     1.0, a.slope), c.lower, c.upper))
             else:
-                sign = math.copysign(1.0, primary[a.coordinate].slope)
+                # the named joint's value is the coordinate itself (its axis carries the
+                # sign of its slope), so a mimic's multiplier is its own slope
                 add(_SceneJoint(f"{j.name}_{a.label.split('.')[1]}", jtype, link, child, acc,
-                                a.axis, mimic=c.name, multiplier=a.slope * sign))
+                                a.axis, mimic=c.name, multiplier=a.slope))
             link, acc = child, _IDENTITY
         if last < 0 or not np.allclose(trailing, _IDENTITY, atol=1e-14):
             add(_SceneJoint(j.name, "fixed", link, j.child, acc @ trailing, np.array([1.0, 0, 0])))
