@@ -270,6 +270,27 @@ def test_joint_kinematics_match_opensim_when_it_is_installed(tmp_path):
             assert np.allclose(ours, [g.get(0), g.get(1), g.get(2)], atol=1e-6)
 
 
+def test_default_values_are_the_rest_posture_and_a_multiplier_function_scales():
+    axes = [axis("rotation1", "0 0 1", "elbow_flex",
+                 "<MultiplierFunction name='function'><function>" + linear(-2, 0.0)
+                 .replace("name='function'", "name='f'") + "</function><scale>0.5</scale>"
+                 "</MultiplierFunction>"),
+            axis("rotation2", "0 1 0"), axis("rotation3", "1 0 0"), axis("translation1", "1 0 0"),
+            axis("translation2", "0 1 0"), axis("translation3", "0 0 1")]
+    text = model(joints=weld() + custom(axes=axes, coords=coordinate("elbow_flex",
+                                                                     default=0.5)))
+    scene, spec, sc = compiled(text, axes="opensim")
+    assert spec.skeleton.rest == {"elbow_flex": 0.5}
+    assert {j["name"]: j for j in scene["skeleton"]["joints"]}["elbow_flex"]["axis"] == [
+        0.0, 0.0, -1.0]                                   # slope -2 x 0.5 = -1
+    # positions are authored at the rest posture (q = 0.5: a rotation by -0.5 about z)
+    c, s_ = math.cos(-0.5), math.sin(-0.5)
+    expected = np.array([0, 0.7, 0]) + np.array([[c, -s_, 0], [s_, c, 0], [0, 0, 1]]) @ [
+        0.02, -0.05, 0.0]
+    assert np.allclose(spec.muscles[0].nodes[-1].position, expected, atol=1e-7)
+    assert np.allclose(node_positions(sc.update({}), "flexor")[-1], expected, atol=1e-7)
+
+
 def test_slider_universal_gimbal_and_locked_coordinates():
     slider = pin(name="slide", tag="SliderJoint", coord="s")
     scene, _, sc = compiled(model(joints=weld() + slider), axes="opensim")

@@ -20,10 +20,11 @@ mapping (``yaml.safe_dump``-able); :func:`import_osim_text` does the same for XM
   ``PathPoint`` s become nodes **bound to their bodies** (predefined, ``dynamic: false``:
   they move with their body exactly as OpenSim's points do), and each span between two
   points over which one of its wrap objects can reach the straight line (sampled over the
-  coordinates' ranges) gets dynamic nodes that the wrap fields push around the obstacle;
+  coordinates' ranges) gets dynamic nodes, placed along a taut string around the objects
+  at rest, that the wrap fields then hold on the obstacle;
 - ``WrapSphere`` and ``WrapEllipsoid`` -> repelling ``ellipsoid`` fields, ``WrapCylinder``
-  -> a repelling ``capsule`` of the cylinder's radius and length, each acting on the
-  muscles that wrap over it. The field's margin is *compensated*: the field surface is
+  -> a repelling ``capsule`` of the cylinder's radius reaching two radii past each end,
+  each acting on the muscles that wrap over it. The field's margin is *compensated*: the field surface is
   shrunk so that the outer edge of its influence band lies on the OpenSim surface, where
   OpenSim's wrap points lie (``margin="outside"`` keeps the OpenSim surface as the field
   surface). A ``quadrant`` restriction decides on which side of the object the dynamic
@@ -368,7 +369,8 @@ def _function(doc: _Document, fn: ET.Element | None, what: str, coords: list[str
         a, b = doc.numbers(fn, "coefficients", what, 2)
         return float(a), float(b)
     if fn.tag == "MultiplierFunction":
-        inner = [c for c in fn.find("function") or [] if isinstance(c.tag, str)]
+        holder = fn.find("function")
+        inner = [] if holder is None else [c for c in holder if isinstance(c.tag, str)]
         if len(inner) != 1:
             raise doc.error(f"{what}: <MultiplierFunction> expected one function in <function>",
                             fn)
@@ -706,10 +708,10 @@ def _read_muscles(doc, model, bodies, ground_name, joints, coordinates, wraps, a
         for pw in doc.objects(gp, "PathWrapSet"):
             wname = doc.text(pw, "wrap_object", mwhat)
             if wname not in wraps:
-                continue_inactive = any(w.get("name") == wname for w in model.iter()
-                                        if w.tag in _WRAP_TYPES)
-                if continue_inactive:
-                    continue          # an inactive wrap object
+                inactive = any(w.get("name") == wname for w in model.iter()
+                               if w.tag in _WRAP_TYPES)
+                if inactive:          # <active>false</active>: OpenSim skips it too
+                    continue
                 raise doc.error(f"{mwhat}: wraps over unknown object '{wname}'"
                                 f"{suggest(wname, list(wraps))}", pw)
             rng = doc.numbers(pw, "range", mwhat, 2, [-1, -1]).astype(int)
