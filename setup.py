@@ -27,7 +27,10 @@ setup(
     # without it, unittest, which finds no test here. Both spellings, as Jazzy's
     # ament_python template and newer setuptools read them.
     tests_require=["pytest"],
-    extras_require={"test": ["pytest"]},
+    # "peers": optional packages that only the comparison scripts import (the OpenSim
+    # importer is compared against OpenSim itself by muscle_ros/bench/osim_compare.py);
+    # nothing else needs them, and there is no rosdep key for them.
+    extras_require={"test": ["pytest"], "peers": ["opensim==4.6"]},
     zip_safe=True,
     maintainer="muscle_ros maintainers",
     maintainer_email="maintainers@muscle-ros.org",

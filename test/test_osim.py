@@ -18,7 +18,7 @@ import yaml
 from muscle_ros.cli import main as cli_main
 from muscle_ros.io.osim import (SPECIFIC_TENSION, OsimError, import_osim, import_osim_text,
                                 scene_document, scene_yaml)
-from muscle_ros.io.scene_file import load_scene_file, load_scene_text
+from muscle_ros.io.scene_file import load_scene_text
 from muscle_ros.model.scene import Scene
 from muscle_ros.summary import rest_update_problems
 

@@ -221,13 +221,23 @@ def test_the_key_list_rejects_what_rosdep_does_not_know():
     assert "mcap-ros2-support" in KNOWN_KEYS
 
 
+def optional_peers(args) -> set[str]:
+    """Import names of setup.py's ``peers`` extra: packages only comparison scripts import
+    (inside ``try: ... except ImportError``), never dependencies, so not in package.xml."""
+    return {re.split(r" |<|=|>|!|\[", d)[0] for d in args["extras_require"].get("peers", [])}
+
+
 def test_every_import_of_the_package_and_its_launch_file_is_declared_to_run():
     run = set().union(*depends(package_xml(), RUN_TAGS).values())
     imports = imports_under(REPO / "muscle_ros")
     for name, files in imports_under(REPO / "launch").items():
         imports.setdefault(name, set()).update(files)
     assert {"numpy", "rclpy", "geometry_msgs", "launch_ros"} <= set(imports)   # the scan works
-    assert undeclared(imports, run) == []
+    peers = optional_peers(setup_arguments())
+    for name in peers & set(imports):               # a peer is imported only where guarded
+        for f in imports[name]:
+            assert "except ImportError" in (REPO / f).read_text(encoding="utf-8"), (name, f)
+    assert undeclared({n: f for n, f in imports.items() if n not in peers}, run) == []
 
 
 def test_every_import_of_the_tests_is_declared():

@@ -24,10 +24,10 @@ mapping (``yaml.safe_dump``-able); :func:`import_osim_text` does the same for XM
   at rest, that the wrap fields then hold on the obstacle;
 - ``WrapSphere`` and ``WrapEllipsoid`` -> repelling ``ellipsoid`` fields, ``WrapCylinder``
   -> a repelling ``capsule`` of the cylinder's radius reaching two radii past each end,
-  each acting on the muscles that wrap over it. The field's margin is *compensated*: the field surface is
-  shrunk so that the outer edge of its influence band lies on the OpenSim surface, where
-  OpenSim's wrap points lie (``margin="outside"`` keeps the OpenSim surface as the field
-  surface). A ``quadrant`` restriction decides on which side of the object the dynamic
+  each acting on the muscles that wrap over it. The field's margin is *compensated*: the
+  field surface is shrunk so that the outer edge of its influence band lies on the
+  OpenSim surface, where OpenSim's wrap points lie (``margin="outside"`` keeps the OpenSim
+  surface as the field surface). A ``quadrant`` restriction decides on which side of the object the dynamic
   nodes start (a field repels on every side; the side then holds by continuity);
 - the mesh belly radius from ``max_isometric_force``: cross-section ``A = F / sigma``
   with the specific tension :data:`SPECIFIC_TENSION`, radius ``sqrt(A / pi)``.
@@ -1195,8 +1195,8 @@ def _flowed(value, top: bool = False):
 
 
 def _dump(value, indent: str = "") -> str:
-    text = yaml.dump(_flowed(value, top=isinstance(value, dict)), Dumper=_Dumper, sort_keys=False, width=100,
-                     default_flow_style=False)
+    text = yaml.dump(_flowed(value, top=isinstance(value, dict)), Dumper=_Dumper,
+                     sort_keys=False, width=100, default_flow_style=False)
     return "".join(indent + line + "\n" for line in text.splitlines())
 
 
