@@ -89,6 +89,49 @@ def scene_lengths(scene, coordinate: str, values: np.ndarray, muscles, approach:
     return out, (per, per_lines), unconverged, nonfinite
 
 
+def interleaved_costs(model_path: str, scene, coordinate: str, values: np.ndarray, muscles,
+                      rounds: int = 7) -> dict:
+    """Seconds per posture of OpenSim (set the coordinate, realise positions, read every
+    muscle's length), of the scene (one update with meshes) and of the scene's lines
+    alone, timed in alternating rounds over the same postures so that a loaded machine
+    weighs on all three alike; the median over rounds of each, and of the ratios."""
+    osim = _opensim()
+    model = osim.Model(model_path)
+    state = model.initSystem()
+    coord = model.getCoordinateSet().get(coordinate)
+    paths = [model.getMuscles().get(m).getGeometryPath() for m in muscles]
+    for v in np.linspace(0.0, values[0], 30):
+        scene.update({coordinate: float(v)})
+    per = {"opensim": [], "scene": [], "scene_lines_only": []}
+    for r in range(rounds):
+        order = values if r % 2 == 0 else values[::-1]
+        start = time.perf_counter()
+        for v in order:
+            coord.setValue(state, float(v), False)
+            model.realizePosition(state)
+            for p in paths:
+                p.getLength(state)
+        per["opensim"].append((time.perf_counter() - start) / len(values))
+        start = time.perf_counter()
+        for v in order:
+            scene.update({coordinate: float(v)})
+        per["scene"].append((time.perf_counter() - start) / len(values))
+        start = time.perf_counter()
+        for v in order[::-1]:
+            scene.update({coordinate: float(v)}, meshes=False)
+        per["scene_lines_only"].append((time.perf_counter() - start) / len(values))
+        if r % 2 == 0:                      # the scene's next round starts where it stopped
+            for v in order[::-1][-1:]:
+                scene.update({coordinate: float(v)})
+    for v in np.linspace(values[0], 0.0, 30):
+        scene.update({coordinate: float(v)})
+    out = {k: float(np.median(v)) for k, v in per.items()}
+    for k in ("scene", "scene_lines_only"):
+        out[f"{k}_ratio"] = float(np.median(np.array(per[k]) / np.array(per["opensim"])))
+    out["rounds"] = rounds
+    return out
+
+
 def _jumps(lengths: np.ndarray, threshold: float = JUMP_THRESHOLD) -> np.ndarray:
     """(P-1, M) bool: steps where a length changes by more than ``threshold`` (m) beyond
     the median change of its neighbouring steps -- a discontinuity of the path (OpenSim's
@@ -126,8 +169,8 @@ def compare(model_path: str, scene_path: str | None = None, sweeps=DEFAULT_SWEEP
     for coordinate, lo, hi in sweeps:
         deg = np.arange(lo, hi + 1e-9, step_deg)
         q = np.radians(deg)
-        ref, t_osim = opensim_lengths(model_path, coordinate, q, muscles)
-        ours, t_ours, unconverged, nonfinite = scene_lengths(scene, coordinate, q, muscles)
+        ref, _ = opensim_lengths(model_path, coordinate, q, muscles)
+        ours, _, unconverged, nonfinite = scene_lengths(scene, coordinate, q, muscles)
         ma_ref = -np.gradient(ref, q, axis=0)
         ma_ours = -np.gradient(ours, q, axis=0)
         jumps = _jumps(ref)
@@ -147,8 +190,8 @@ def compare(model_path: str, scene_path: str | None = None, sweeps=DEFAULT_SWEEP
             "opensim_length_range_m": {m: [float(ref[:, i].min()), float(ref[:, i].max())]
                                        for i, m in enumerate(muscles)},
             "unconverged_updates": unconverged, "nonfinite_updates": nonfinite,
-            "seconds_per_posture": {"opensim": t_osim, "scene": t_ours[0],
-                                    "scene_lines_only": t_ours[1]},
+            "seconds_per_posture": interleaved_costs(model_path, scene, coordinate, q,
+                                                     muscles),
         }
     return report
 
@@ -176,8 +219,9 @@ def print_report(report: dict) -> None:
               f"postures, {s['unconverged_updates']} unconverged, {s['nonfinite_updates']} "
               f"non-finite; per posture: OpenSim {t['opensim'] * 1e6:.0f} us, scene "
               f"{t['scene'] * 1e6:.0f} us with meshes, {t['scene_lines_only'] * 1e6:.0f} us lines "
-              f"only (ratio to OpenSim {t['scene'] / t['opensim']:.2f}, "
-              f"{t['scene_lines_only'] / t['opensim']:.2f})")
+              f"only; ratio to OpenSim {t['scene_ratio']:.2f} with meshes, "
+              f"{t['scene_lines_only_ratio']:.2f} lines only (medians of {t['rounds']} "
+              "alternating rounds)")
         for m, js in s["opensim_jumps"].items():
             if js:
                 print(f"  OpenSim's {m} path jumps at " + ", ".join(
