@@ -519,6 +519,49 @@ def test_bad_documents_are_refused_with_a_located_message(text, message):
     assert message in str(err.value)
 
 
+def test_mutated_documents_give_an_osim_error_or_a_working_scene():
+    """Each of 150 random mutations of a small model with a wrap sphere (an element's text
+    replaced by junk, an element removed or renamed) either is refused with an OsimError
+    (or a SceneError naming the scene path) or imports into a scene that compiles and
+    updates at rest with finite numbers: never another exception."""
+    import random
+    import xml.etree.ElementTree as ET
+    from muscle_ros.model.errors import SceneError
+    xml = ("<WrapSphere name='obj'><translation>0 -0.3 0</translation><quadrant>-x</quadrant>"
+           "<radius>0.02</radius></WrapSphere>")
+    pts = [point("O", "upper", "0.03 -0.1 0"), point("V", "upper", "0.03 -0.2 0"),
+           point("I", "lower", "0.03 -0.08 0")]
+    base = model(joints=weld() + custom(), muscles=muscle(points=pts, wraps=pathwrap("obj")),
+                 upper_wraps=xml)
+    rng = random.Random(7)
+    junk = ["", "nan", "1e999", "abc", "-1", "0", "1 2", "0 0 0", "1e-12", "1e5 0 0",
+            "/bodyset/nope", "true", "+w", "2 1", "1e-12 1e-12 1e-12"]
+    outcomes = {"refused": 0, "imported": 0}
+    for _ in range(150):
+        root = ET.fromstring(base)
+        parents = {c: p for p in root.iter() for c in p}
+        e = rng.choice(list(parents))
+        r = rng.random()
+        if r < 0.5:
+            e.text = rng.choice(junk)
+        elif r < 0.8:
+            parents[e].remove(e)
+        else:
+            e.tag = rng.choice(["Foo", "BallJoint", "WrapTorus", "MovingPathPoint", "Constant"])
+        try:
+            scene = import_osim_text(ET.tostring(root, encoding="unicode"), "m.osim")
+            spec = load_scene_text(scene_yaml(scene), ".", source="m.yaml")
+            problems, result, _ = rest_update_problems(spec)
+        except (OsimError, SceneError) as exc:
+            assert str(exc).strip()
+            outcomes["refused"] += 1
+            continue
+        outcomes["imported"] += 1
+        if not problems:
+            assert np.isfinite(result.arrays.nodes).all()
+    assert outcomes["refused"] > 20 and outcomes["imported"] > 20     # both paths exercised
+
+
 def test_cli_writes_a_scene_that_passes_check_and_refuses_with_exit_1(tmp_path, capsys):
     src = tmp_path / "m.osim"
     src.write_text(model())
@@ -531,6 +574,13 @@ def test_cli_writes_a_scene_that_passes_check_and_refuses_with_exit_1(tmp_path, 
     assert cli_main(["import-osim", str(bad), "--out", str(tmp_path / "x.yaml")]) == 1
     assert "<BallJoint>" in capsys.readouterr().err
     assert not (tmp_path / "x.yaml").exists()
+    far = tmp_path / "far.osim"                     # imports, but the scene cannot hold it
+    far.write_text(model().replace("<location>0.02 -0.1 0</location>",
+                                   "<location>2000 -0.1 0</location>"))
+    assert cli_main(["import-osim", str(far), "--out", str(tmp_path / "far.yaml")]) == 1
+    err = capsys.readouterr().err
+    assert "the imported scene cannot be used" in err and "muscles[0].nodes[0].position" in err
+    assert not (tmp_path / "far.yaml").exists()
 
 
 # ----------------------------------------------------------------------------

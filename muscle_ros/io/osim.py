@@ -61,7 +61,7 @@ from xml.parsers import expat
 import numpy as np
 import yaml
 
-from ..model.errors import suggest
+from ..model.errors import SceneError, suggest
 from ..model.skeleton import Skeleton
 from ..model.spec import JointSpec, SkeletonSpec
 from ..model.transforms import axis_angle_matrix, homogeneous, invert
@@ -248,9 +248,11 @@ class _Document:
         child = el.find(tag)
         for p in parts:
             if not _NUMBER.match(p):
-                raise self.error(f"{what}: <{tag}> expected {n} numbers, found '{p[:40]}'", child)
+                raise self.error(f"{what}: <{tag}> expected {n} number{'s' * (n > 1)}, found "
+                                 f"'{p[:40]}'", child)
         if len(parts) != n:
-            raise self.error(f"{what}: <{tag}> expected {n} numbers, found {len(parts)}", child)
+            raise self.error(f"{what}: <{tag}> expected {n} number{'s' * (n > 1)}, found "
+                             f"{len(parts)}", child)
         values = np.array([float(p) for p in parts])
         if not np.isfinite(values).all():
             raise self.error(f"{what}: <{tag}> expected finite numbers", child)
@@ -857,7 +859,7 @@ def _postures(skel: Skeleton, rest: np.ndarray, rng) -> np.ndarray:
             out.append(q)
     if len(rest):
         out.extend(lo + (hi - lo) * rng.random((RANDOM_POSTURES, len(rest))))
-    return np.array(out).reshape(-1, len(rest))
+    return np.array(out, dtype=float).reshape(len(out), len(rest))
 
 
 def _push_out(x: np.ndarray, w_frame: np.ndarray, w: _Wrap, clearance: float) -> np.ndarray:
@@ -1257,9 +1259,15 @@ def scene_yaml(scene: dict) -> str:
 
 
 def write_scene(model_path, out_path, **options) -> dict:
-    """Import ``model_path`` and write the scene YAML to ``out_path``; returns the scene."""
+    """Import ``model_path`` and write the scene YAML to ``out_path``; returns the scene.
+
+    The text is read back with the scene reader first, so a model whose values the scene
+    cannot hold (a coordinate beyond 1000 m, ...) raises that reader's ``SceneError``
+    and writes nothing."""
+    from .scene_file import load_scene_text
     scene = import_osim(model_path, **options)
     text = scene_yaml(scene)
+    load_scene_text(text, os.path.dirname(os.path.abspath(out_path)), source=str(out_path))
     with open(out_path, "w", encoding="utf-8") as f:
         f.write(text)
     return scene
@@ -1294,6 +1302,10 @@ def import_osim_main(args) -> int:
                             axes=args.axes, margin=args.margin)
     except (OsimError, OSError) as exc:
         print(f"muscle-ros import-osim: {exc}", file=sys.stderr)
+        return 1
+    except SceneError as exc:
+        print(f"muscle-ros import-osim: the imported scene cannot be used:\n{exc}",
+              file=sys.stderr)
         return 1
     n_dyn = sum(n["dynamic"] for m in scene["muscles"] for n in m["nodes"])
     print(f"wrote {args.out}: {len(scene['skeleton']['bones'])} bones, "
