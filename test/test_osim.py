@@ -656,3 +656,14 @@ def test_arm26_lengths_against_opensim(arm26):
             known_gap = (p["r_shoulder_elev_deg"] >= 45 and name in ("TRIlong", "BIClong"))
             bound = 1e-6 if name == "BICshort" else (7e-3 if known_gap else 1e-3)
             assert abs(err) <= bound, (p, name, err)
+
+
+@needs_arm26
+def test_the_doc_example_runs(capsys):
+    """doc/osim.md's Python block, with arm26's path put in."""
+    import re
+    text = (HERE.parent / "doc" / "osim.md").read_text(encoding="utf-8")
+    code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    exec(compile(code.replace('"arm26.osim"', repr(str(ARM26))), "osim.md", "exec"), {})
+    length = float(capsys.readouterr().out.strip())
+    assert 0.05 < length < 0.2                       # BRA, elbow flexed 1.2 rad

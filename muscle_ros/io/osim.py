@@ -1248,10 +1248,10 @@ def scene_yaml(scene: dict) -> str:
                 out += f"    {k}: {_inline(v)}\n"
         out += "    nodes:\n"
         for node, comment in zip(m["nodes"], m_full["_comments"]):
-            out += _dump([node], "      ").rstrip("\n") + f"   # {comment}\n"
+            out += f"      - {_inline(node)}   # {comment}\n"
         out += "    segments:\n"
         for s in m["segments"]:
-            out += _dump([s], "      ")
+            out += f"      - {_inline(s)}\n"
     out += "\nfields:" + (" []\n" if not doc["fields"] else "\n")
     for f_full, f in zip(scene["fields"], doc["fields"]):
         out += f"  # {f_full.get('_comment', '')}\n" + _dump([f], "  ")
