@@ -66,7 +66,8 @@ from ..model.skeleton import Skeleton
 from ..model.spec import JointSpec, SkeletonSpec
 from ..model.transforms import axis_angle_matrix, homogeneous, invert
 
-__all__ = ["OsimError", "import_osim", "import_osim_text", "scene_yaml", "write_scene",
+__all__ = ["OsimError", "import_osim", "import_osim_text", "scene_document", "scene_yaml",
+           "write_scene",
            "SPECIFIC_TENSION", "ROS_FROM_OPENSIM"]
 
 #: Specific tension sigma (Pa) turning max isometric force into a cross-section:
