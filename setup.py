@@ -28,8 +28,11 @@ setup(
     # ament_python template and newer setuptools read them.
     tests_require=["pytest"],
     # bvhio (no rosdep key) only for the BVH commands: an extra, so the node's entry
-    # points never require it
-    extras_require={"test": ["pytest"], "mocap": ["bvhio==1.5.4"]},
+    # points never require it.
+    # "peers": optional packages that only the comparison scripts import (the OpenSim
+    # importer is compared against OpenSim itself by muscle_ros/bench/osim_compare.py);
+    # nothing else needs them, and there is no rosdep key for them.
+    extras_require={"test": ["pytest"], "mocap": ["bvhio==1.5.4"], "peers": ["opensim==4.6"]},
     zip_safe=True,
     maintainer="muscle_ros maintainers",
     maintainer_email="maintainers@muscle-ros.org",
