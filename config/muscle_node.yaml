@@ -15,6 +15,7 @@ muscle_node:
     # muscles: [biceps, triceps]  # model only these (omit for every muscle)
     frame_id: ""                # "" = the scene's frame_id (RViz's Fixed Frame)
     lod: 1.0                    # mesh rings/sides factor, 0.1 .. 4.0 (read-only)
+    use_robot_description: false  # true: the skeleton from the robot_description topic (read-only)
 
     mode: ""                    # "" | quasi_static | dynamic
     tolerance: 0.0              # Newton residual tolerance, 0 .. 1

@@ -25,7 +25,7 @@ def test_round_trip_angles_bvh_bag_angles(tmp_path, storage):
     assert f"storage_identifier: {storage}" in meta and "offered_qos_profiles" in meta
     stamps, names, pos = read_joint_states(bag)
     assert len(stamps) == n
-    assert np.array_equal(stamps, np.round(np.arange(n) * 0.01 * 1e9).astype(np.int64))
+    assert np.array_equal(stamps, np.round((1.0 + np.arange(n) * 0.01) * 1e9).astype(np.int64))
     err = max(np.abs(pos[:, names.index(k)] - v).max() for k, v in ang.items())
     assert err < 1e-6, err
 
@@ -144,7 +144,9 @@ def test_play_bvh_bad_input_is_an_error_before_any_ros(tmp_path, capsys):
 def test_bag_messages_sent_to_the_live_node_give_the_lengths_of_the_angles(ros, tmp_path):
     """The end-to-end target through ROS: clip -> bvh2bag -> the bag's messages published
     to a running muscle node -> its diagnostics' lengths (9 significant digits) equal the
-    lengths a Scene gives for the original angles, to 1e-9 m."""
+    lengths a Scene gives for the bag's angles, to 1e-9 m (the original angles come
+    back within 1e-14 rad, which a quasi-static solve may stop an iteration apart on:
+    see the test above)."""
     from muscle_ros.scene import Scene
     n = 12
     ang = smooth_arm_angles(n, phase=2.0)
@@ -167,7 +169,7 @@ def test_bag_messages_sent_to_the_live_node_give_the_lengths_of_the_angles(ros, 
                      if (a.header.stamp.sec, a.header.stamp.nanosec) == stamp]
         live = {s.name.split(": ")[-1]: float({kv.key: kv.value for kv in s.values}["length"])
                 for s in arr.status}
-        expect = offline.update({j: v[k] for j, v in ang.items()}, t=k * 0.05, meshes=False)
+        expect = offline.update(dict(zip(names, pos[k])), t=stamps[k] * 1e-9, meshes=False)
         for m in expect:
             worst = max(worst, abs(live[m.name] - m.length))
     assert worst < 1e-9, worst

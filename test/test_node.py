@@ -640,7 +640,9 @@ def test_demo_writes_mcap_and_plot(tmp_path, capsys):
     assert os.path.getsize(summary["mcap"]) > 0 and os.path.getsize(summary["plot"]) > 0
     assert set(summary["length_ratio_range"]) == {"biceps", "triceps", "slider"}
     lo, hi = summary["length_ratio_range"]["biceps"]
-    assert lo < 0.97 < 1.0 <= hi + 1e-9            # the elbow flexed the biceps
+    # the elbow flexed the biceps, from about rest (latest wins may skip the very first
+    # posture when the machine is busy, so the longest is near, not exactly, 1)
+    assert lo < 0.97 and 0.999 < hi <= 1.0 + 1e-9
     topics = {}
     with open(summary["mcap"], "rb") as fh:
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])

@@ -505,7 +505,9 @@ def test_launch_file_sets_only_parameters_the_nodes_declare(launch_file):
     assert launch_file.const(launch_file.kw(muscle, "name")) == NODE_NAME
     doc = yaml.safe_load((REPO / "config" / "muscle_node.yaml").read_text(encoding="utf-8"))
     assert list(doc) == [NODE_NAME]
-    assert set(doc[NODE_NAME]["ros__parameters"]) - {"qos_overrides"} <= set(PARAMETERS)
+    from muscle_ros.ros.robot_description import PARAMETER as ROBOT_DESCRIPTION
+    assert set(doc[NODE_NAME]["ros__parameters"]) - {"qos_overrides"} \
+        <= set(PARAMETERS) | {ROBOT_DESCRIPTION}
 
 
 def test_the_launch_analysis_rejects_an_unknown_parameter(tmp_path):

@@ -25,6 +25,9 @@ __all__ = ["clip_joint_states", "write_joint_states", "bvh_to_bag", "JOINT_STATE
            "STORAGES"]
 
 JOINT_STATES_TOPIC = "/joint_states"
+#: Stamp (s) of a converted clip's first frame: any time after zero, which subscribers
+#: (robot_state_publisher, this package's node) read as "no stamp".
+DEFAULT_START_SEC = 1.0
 STORAGES = ("mcap", "sqlite3")
 
 
@@ -59,9 +62,14 @@ def write_joint_states(out, stamps_ns, names, positions, topic: str = JOINT_STAT
 
 
 def bvh_to_bag(clip_path, map_path, out, scene_path=None, storage: str = "mcap",
-               topic: str = JOINT_STATES_TOPIC, start: float = 0.0) -> MappedClip:
+               topic: str = JOINT_STATES_TOPIC, start: float = DEFAULT_START_SEC
+               ) -> MappedClip:
     """Convert a BVH clip into a bag of joint states (frame k stamped ``start + k *
-    frame_time`` s). Returns what :func:`clip_joint_states` found (warnings included)."""
+    frame_time`` s; ``start`` > 0, since a zero stamp means "not stamped" to a
+    JointState subscriber, which would then take its own clock for the first frame).
+    Returns what :func:`clip_joint_states` found (warnings included)."""
+    if not (start > 0.0 and np.isfinite(start)):
+        raise ValueError(f"the first frame's stamp must be a positive time, got {start} s")
     mapped = clip_joint_states(clip_path, map_path, scene_path)
     stamps = np.round((start + mapped.times) * 1e9).astype(np.int64)
     write_joint_states(out, stamps, mapped.names, mapped.positions, topic, storage)

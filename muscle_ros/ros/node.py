@@ -194,7 +194,14 @@ class _MarkerGate:
         return t - self.last >= self.period - STAMP_SLACK_SEC
 
     def mark(self, t: float | None) -> None:
-        self.last = t
+        # the next period counts from when this one was due, not from this update's
+        # stamp: otherwise each publication loses up to one input interval and a
+        # 30 Hz cap on a 100 Hz stream gives 25 sets/s
+        if (self.rate > 0 and t is not None and self.last is not None
+                and self.last <= t < self.last + 2.0 * self.period):
+            self.last += self.period
+        else:
+            self.last = t
 
     def reset(self) -> None:
         self.last = None

@@ -29,7 +29,9 @@ import time
 
 __all__ = ["add_arguments", "replay_main", "run_replay"]
 
-#: Seconds ``--wait-for-subscriber`` waits at most.
+#: Seconds a replay waits at most for a subscriber before its first message (unless
+#: ``--no-wait``): published before discovery has matched the node, the bag's first
+#: messages would go nowhere.
 WAIT_SUBSCRIBER_SEC = 30.0
 #: Seconds the end waits at most for reliable subscribers to acknowledge every message.
 ACKED_WAIT_SEC = 5.0
@@ -53,9 +55,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--clock-rate", type=float, default=40.0,
                    help="Hz of wall time of /clock with --clock (default 40, as ros2 bag "
                         "play --clock)")
-    p.add_argument("--wait-for-subscriber", action="store_true",
-                   help=f"start only once something subscribes to the topic (at most "
-                        f"{WAIT_SUBSCRIBER_SEC:.0f} s)")
+    p.add_argument("--wait-for-subscriber", action="store_true", default=True,
+                   help=f"start only once something subscribes to the topic, at most "
+                        f"{WAIT_SUBSCRIBER_SEC:.0f} s (the default)")
+    p.add_argument("--no-wait", dest="wait_for_subscriber", action="store_false",
+                   help="start at once, subscribed or not (the first messages may be lost "
+                        "while discovery runs)")
     p.add_argument("--quiet", action="store_true", help="no summary line")
 
 
@@ -75,7 +80,7 @@ def _qos(offered):
 
 def run_replay(bag_path, topic: str = "joint_states", rate: float = 1.0, loop: bool = False,
                start: float = 0.0, duration: float | None = None, clock: bool = False,
-               clock_rate: float = 40.0, wait_for_subscriber: bool = False, ros_args=None,
+               clock_rate: float = 40.0, wait_for_subscriber: bool = True, ros_args=None,
                stop=None, stream=None):
     """Publish the bag (see the module doc); returns the
     :class:`~muscle_ros.playback.PlaybackStats`. ``stop``: a ``threading.Event``
