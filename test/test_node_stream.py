@@ -306,3 +306,27 @@ def test_latest_wins_across_processes(tmp_path, monkeypatch):
     assert len(after) < len(sent)
     # the diagnostics came out in input order, the newest last: no backlog behind it
     assert order[-1] == last and order == sorted(order)
+
+
+@pytest.mark.parametrize("rate, input_hz", [(30.0, 100.0), (10.0, 30.0), (30.0, 1000.0),
+                                            (25.0, 50.0)])
+def test_the_marker_cap_keeps_its_rate_on_a_faster_stream(rate, input_hz):
+    """max_marker_rate in message time: on a stream faster than the cap, the sets come
+    at the cap's rate (periods counted from when they were due, not from the stamp of
+    the update that took them, which lost up to one input interval a set: 30 Hz on
+    100 Hz gave 25 sets/s), never faster; epoch-sized stamps included."""
+    from muscle_ros.ros.node import _MarkerGate
+    gate = _MarkerGate(rate)
+    t0, seconds = 1.7e9, 10.0
+    sent = 0
+    for k in range(int(seconds * input_hz)):
+        t = t0 + k / input_hz
+        if gate.due(t):
+            gate.mark(t)
+            sent += 1
+    assert abs(sent - rate * seconds) <= 1, sent
+    # a pause longer than two periods restarts the cadence from the next stamp
+    t = t0 + seconds + 5.0
+    assert gate.due(t)
+    gate.mark(t)
+    assert gate.last == t and not gate.due(t + 0.5 / rate)
