@@ -80,18 +80,26 @@ class ProcessStats:
 
 
 _ENCODED: dict = {}
+_U32 = struct.Struct("<I")
+_PAD = (b"", b"\0\0\0", b"\0\0", b"\0")     # by len % 4: to the next 4-byte boundary
+
+
+def _cdr_raw(text: str) -> bytes:
+    """A CDR string without its alignment: uint32 length with the NUL, bytes, NUL.
+    Names and keys (the same every message) are kept; values are not."""
+    raw = _ENCODED.get(text)
+    if raw is None:
+        b = text.encode("utf-8")
+        raw = _U32.pack(len(b) + 1) + b + b"\0"
+        if len(_ENCODED) < 4096:
+            _ENCODED[text] = raw
+    return raw
 
 
 def _cdr_string(out: bytearray, text: str) -> None:
     """A CDR string at a 4-aligned position: uint32 length with the NUL, bytes, NUL."""
-    out += b"\0" * (-len(out) % 4)
-    raw = _ENCODED.get(text)
-    if raw is None:
-        b = text.encode("utf-8")
-        raw = struct.pack("<I", len(b) + 1) + b + b"\0"
-        if len(_ENCODED) < 4096:              # keys, names: the same every message
-            _ENCODED[text] = raw
-    out += raw
+    out += _PAD[len(out) & 3]
+    out += _cdr_raw(text)
 
 
 def diagnostic_array_cdr(reports, sec: int, nanosec: int, frame_id: str,
@@ -102,24 +110,37 @@ def diagnostic_array_cdr(reports, sec: int, nanosec: int, frame_id: str,
     little-endian CDR: every field is a string, a byte or a uint32, so alignment is
     only the padding before a 4-byte field); the tests compare it with rosbags'
     serializer byte for byte. rosbags' serializer of the message objects measured
-    about 20 times slower, as much as the model's update."""
+    about 20 times slower, as much as the model's update.
+
+    One buffer from the encapsulation header on (4 bytes, so positions modulo 4 are
+    those of the CDR body); the loop is inlined, since it runs for every key and
+    value of every muscle (about 250 strings a message of the bundled scene)."""
     out = bytearray(b"\x00\x01\x00\x00")          # encapsulation: CDR little endian
-    body = bytearray(struct.pack("<iI", int(sec), int(nanosec)))
-    _cdr_string(body, frame_id)
-    body += b"\0" * (-len(body) % 4)
-    body += struct.pack("<I", len(reports))
-    hw = hardware_id or "muscle_ros"
+    out += struct.pack("<iI", int(sec), int(nanosec))
+    out += _cdr_raw(frame_id)                      # at offset 12: aligned
+    out += _PAD[len(out) & 3]
+    out += _U32.pack(len(reports))
+    hw = _cdr_raw(hardware_id or "muscle_ros")
+    pad, u32, cached = _PAD, _U32.pack, _ENCODED.get
     for r in reports:
-        body.append(r.severity)                      # level: a byte, no alignment
-        _cdr_string(body, f"{NODE_NAME}: {r.muscle}")
-        _cdr_string(body, r.message)
-        _cdr_string(body, hw)
-        body += b"\0" * (-len(body) % 4)
-        body += struct.pack("<I", len(r.values))
+        out.append(r.severity)                      # level: a byte, no alignment
+        out += pad[len(out) & 3]
+        out += _cdr_raw(f"{NODE_NAME}: {r.muscle}")
+        out += pad[len(out) & 3]
+        out += _cdr_raw(r.message)
+        out += pad[len(out) & 3]
+        out += hw
+        out += pad[len(out) & 3]
+        out += u32(len(r.values))
         for key, value in r.values:
-            _cdr_string(body, key)
-            _cdr_string(body, value)
-    return bytes(out + body)
+            out += pad[len(out) & 3]
+            out += cached(key) or _cdr_raw(key)
+            out += pad[len(out) & 3]
+            b = value.encode("utf-8")
+            out += u32(len(b) + 1)
+            out += b
+            out += b"\0"
+    return bytes(out)
 
 
 class _MeshFolders:
@@ -167,7 +188,7 @@ def process_bag(bag_path, out_path, scene_path=None, topic: str = "joint_states"
     from .io.bags import JointStateBag
     from .io.mcap_bag import (DIAGNOSTIC_ARRAY, JOINT_STATE, MARKER, MARKER_ARRAY,
                               QOS_LATCHED, QOS_SENSOR_DATA, BagWriter, qos)
-    from .io.mesh_export import PlySequence
+    from .io.mesh_export import PlySequence, PlyWriter
     from .ros.diagnostics import VolumeRatios, muscle_report, result_is_finite
     from .ros.joint_input import JointInput
     from .ros.marker_codec import encode_marker_array
@@ -196,6 +217,9 @@ def process_bag(bag_path, out_path, scene_path=None, topic: str = "joint_states"
         meshes_out = _MeshFolders(export_meshes, scene.muscle_names) if export_meshes else None
         plys = {m: PlySequence(meshes_out.tmp, m) for m in scene.muscle_names} if meshes_out \
             else {}
+        # the files are written on a thread of their own (the system calls release
+        # the GIL), while the next messages are computed
+        writer = PlyWriter() if meshes_out else None
         try:
             with BagWriter(out_path, overwrite=True) as out:
                 out.add_topic(bag.topic, JOINT_STATE,
@@ -246,19 +270,25 @@ def process_bag(bag_path, out_path, scene_path=None, topic: str = "joint_states"
                         last_blobs, last_log, last_marker_t = blobs, t_ns, t_gate
                         st.marker_sets += 1
                     if meshes_out:
+                        batch = []
                         for r in result:
                             v, c, tri = markers.geometry(r)
-                            plys[r.name].write(st.updates, v, tri, c)
-                            st.mesh_files += 1
+                            batch.append(plys[r.name].encode(st.updates, v, tri, c))
+                        writer.submit(batch)
+                        st.mesh_files += len(batch)
                     st.updates += 1
                 if last_blobs is not None:
                     out.write("/muscle_markers_array", last_log, encode_marker_array(last_blobs))
                 bar.close()
+                if writer:
+                    writer.close()             # every file written, or its error raised
             if meshes_out:
                 meshes_out.commit()
             st.seconds = time.perf_counter() - t_begin     # finishing and moving included
             st.cpu_seconds = time.process_time() - cpu_begin
         except BaseException:
+            if writer:
+                writer.abort()                 # before the folder goes
             if meshes_out:
                 meshes_out.abort()
             raise

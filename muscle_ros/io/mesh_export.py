@@ -16,10 +16,12 @@ frames/s.
 from __future__ import annotations
 
 import os
+import queue
+import threading
 
 import numpy as np
 
-__all__ = ["write_ply", "PlySequence", "frame_path"]
+__all__ = ["write_ply", "PlySequence", "PlyWriter", "frame_path"]
 
 
 def frame_path(directory, muscle: str, frame: int) -> str:
@@ -47,18 +49,24 @@ def _faces(t: np.ndarray, n_vertices: int) -> tuple[bytes, str]:
     return faces.tobytes(), ("ushort" if small else "int")
 
 
-def _vertices(v: np.ndarray, colors) -> tuple[bytes, str]:
-    props = "property float x\nproperty float y\nproperty float z\n"
+_XYZ = "property float x\nproperty float y\nproperty float z\n"
+_RGBA = ("property uchar red\nproperty uchar green\n"
+         "property uchar blue\nproperty uchar alpha\n")
+
+
+def _vertices(v: np.ndarray, colors) -> tuple:
+    """The vertex element's bytes (a buffer: a float32 array of its own, never a view
+    of the caller's, so it can be written later) and its property lines."""
+    props = _XYZ
     if colors is None:
-        return v.tobytes(), props
+        return memoryview(v).cast("B"), props
     c = np.asarray(colors, dtype=np.float64)
     if c.shape != (len(v), 4):
         raise ValueError(f"colors must be ({len(v)}, 4), got {c.shape}")
     vert = np.empty(len(v), dtype=np.dtype([("p", "<f4", 3), ("c", "u1", 4)]))
     vert["p"] = v
     vert["c"] = np.clip(np.round(c * 255.0), 0, 255).astype(np.uint8)
-    return vert.tobytes(), props + ("property uchar red\nproperty uchar green\n"
-                                    "property uchar blue\nproperty uchar alpha\n")
+    return memoryview(vert).cast("B"), props + _RGBA
 
 
 def _encode(n_vertices: int, n_faces: int, vert: bytes, props: str, faces: bytes,
@@ -82,6 +90,12 @@ def _write(path, parts) -> None:
         os.close(fd)
 
 
+def _own_f4(vertices) -> np.ndarray:
+    """(V, 3) float32 copy of ``vertices``: a copy even when they are float32
+    already, since the bytes may be written after the caller changed its array."""
+    return np.array(vertices, dtype="<f4", order="C", copy=True)
+
+
 def write_ply(path, vertices, triangles, colors=None) -> None:
     """Write one triangle mesh.
 
@@ -89,7 +103,7 @@ def write_ply(path, vertices, triangles, colors=None) -> None:
     colors : (V, 4) float in [0, 1] (RGBA) or None. Every vertex must be finite
     and every index within range (ValueError otherwise: no broken file is written).
     """
-    v = np.ascontiguousarray(vertices, dtype="<f4")
+    v = _own_f4(vertices)
     t = np.asarray(triangles).reshape(-1, 3)
     _check(path, v, t)
     vert, props = _vertices(v, colors)
@@ -106,6 +120,7 @@ class PlySequence:
         self.directory, self.muscle = directory, muscle
         self._tri = self._src = None
         self._faces = None
+        self._headers: dict = {}    # (V, T, colours?) -> header bytes
 
     def write(self, frame: int, vertices, triangles, colors=None) -> str:
         """Write frame ``frame``; returns its path. Checks as :func:`write_ply`."""
@@ -116,8 +131,8 @@ class PlySequence:
     def encode(self, frame: int, vertices, triangles, colors=None) -> tuple[str, tuple]:
         """``(path, parts)`` of frame ``frame``: the file is ``b"".join(parts)``
         (header, vertices, faces). Checks as :func:`write_ply`."""
-        path = frame_path(self.directory, self.muscle, frame)
-        v = np.ascontiguousarray(vertices, dtype="<f4")
+        path = os.path.join(self.directory, self.muscle, f"{self.muscle}_{int(frame):06d}.ply")
+        v = _own_f4(vertices)
         t = np.asarray(triangles).reshape(-1, 3)
         # the core hands out the same read-only triangle array every frame: identity
         # is enough then; anything else is compared with the copy kept
@@ -132,4 +147,82 @@ class PlySequence:
             self._tri, self._src = t.copy(), triangles
             self._faces = (*_faces(t, len(v)), len(v))
         vert, props = _vertices(v, colors)
-        return path, _encode(len(v), len(t), vert, props, self._faces[0], self._faces[1])
+        key = (len(v), len(t), props is not _XYZ)
+        header = self._headers.get(key)
+        if header is None:       # the same every frame while the topology stays
+            header = self._headers[key] = _encode(len(v), len(t), b"", props, b"",
+                                                  self._faces[1])[0]
+        return path, (header, vert, self._faces[0])
+
+
+class PlyWriter:
+    """Writes encoded files (:meth:`PlySequence.encode`) on a background thread.
+
+    The system calls of a file (open, writev, close) release the GIL, so the
+    files of one frame are written while the next frame is computed. The queue
+    is bounded (``depth`` batches): a disk slower than the model holds the caller
+    back instead of filling memory. The first error of the thread is raised again
+    by the next :meth:`submit` or by :meth:`close`; :meth:`abort` stops without
+    writing what is still queued. Use as a context manager, or call :meth:`close`.
+    """
+
+    def __init__(self, depth: int = 32):
+        self._queue: queue.Queue = queue.Queue(maxsize=depth)
+        self._error: BaseException | None = None
+        self._stop = False
+        self.files = 0                     # files written so far
+        self._thread = threading.Thread(target=self._run, name="ply-writer", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop:
+            try:
+                batch = self._queue.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            if batch is None:
+                return
+            if self._error is not None:
+                continue                   # drain: the caller is told, nothing more written
+            try:
+                for path, parts in batch:
+                    _write(path, parts)
+                    self.files += 1
+            except BaseException as exc:   # noqa: BLE001 -- handed to the caller's thread
+                self._error = exc
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            raise self._error
+
+    def submit(self, batch) -> None:
+        """Queue ``batch``, a list of ``(path, parts)``, to be written in order."""
+        self._raise()
+        if not self._thread.is_alive():
+            raise RuntimeError("the PLY writer is closed")
+        self._queue.put(list(batch))
+
+    def close(self) -> None:
+        """Write what is queued, stop the thread; raise its first error."""
+        if self._thread.is_alive():
+            self._queue.put(None)
+            self._thread.join()
+        self._raise()
+
+    def abort(self) -> None:
+        """Stop the thread without writing what is queued (the folder is to go).
+
+        Nothing is put on the queue: after Ctrl-C its lock may be held for ever
+        (an interrupt between a ``with`` block's acquire and its ``try``), so
+        the thread is told by a flag, which it reads at least every 0.1 s."""
+        self._stop = True
+        self._thread.join(timeout=5.0)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
