@@ -310,6 +310,39 @@ def test_ply_files_read_back_with_trimesh(tmp_path):
     assert not (tmp_path / "m" / "m_000003.ply").exists() and not (tmp_path / "bad.ply").exists()
 
 
+def test_the_background_ply_writer_writes_the_same_bytes_and_reports_its_errors(tmp_path):
+    from muscle_ros.io.mesh_export import PlySequence, PlyWriter
+    rng = np.random.default_rng(1)
+    v = rng.random((50, 3))
+    tri = rng.integers(0, 50, (80, 3))
+    for d in ("a", "b"):
+        (tmp_path / d / "m").mkdir(parents=True)
+    direct, queued = PlySequence(tmp_path / "a", "m"), PlySequence(tmp_path / "b", "m")
+    with PlyWriter(depth=2) as writer:
+        for frame in range(6):
+            # the caller's array changes after the frame is queued: the file must not
+            vf = np.asarray(v + frame, dtype=np.float32)
+            direct.write(frame, vf, tri)
+            writer.submit([queued.encode(frame, vf, tri)])
+            vf += 100.0
+    assert writer.files == 6
+    for frame in range(6):
+        name = f"m/m_{frame:06d}.ply"
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+    # a folder that is not there: the thread's OSError comes back to the caller
+    missing = PlySequence(tmp_path / "nowhere", "m")
+    writer = PlyWriter()
+    writer.submit([missing.encode(0, v, tri)])
+    with pytest.raises(OSError):
+        writer.close()
+    # aborted: the thread is gone, nothing more can be queued
+    writer = PlyWriter()
+    writer.abort()
+    with pytest.raises(RuntimeError, match="closed"):
+        writer.submit([queued.encode(9, v, tri)])
+    assert not (tmp_path / "b" / "m" / "m_000009.ply").exists()
+
+
 def test_a_bag_naming_none_of_the_scene_joints_is_warned_about(tmp_path, scene_file):
     t = T0 + np.arange(5) * PERIOD
     write_joint_states(tmp_path / "other.mcap", t, ["wrist_x", "wrist_y"], np.zeros((5, 2)))

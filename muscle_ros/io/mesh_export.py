@@ -8,7 +8,9 @@ The file is binary little-endian PLY 1.0: ``vertex`` with float32 ``x y z``
 (m, the scene frame), optional uint8 ``red green blue alpha``, and ``face``
 with ``list uchar ushort vertex_indices`` (``int`` above 65,535 vertices;
 triangles, counter-clockwise seen from outside). The writer is numpy: one
-header, one array copy per element; trimesh (which reads these files back in
+header (kept per muscle), one float32 copy of the vertices, the face bytes built
+once per muscle; :class:`PlyWriter` writes the files on a background thread,
+while the caller computes the next frame. trimesh (which reads these files back in
 the tests) writing the same meshes measured 3.2 ms per frame of the bundled
 arm scene's 10 muscles, which alone would hold the offline run below 300
 frames/s.
