@@ -245,9 +245,11 @@ def test_replayed_into_the_node_gives_the_lengths_of_process(tmp_path, probe):
                 for s in arr.status}
     assert len(offline) == n
 
-    # the node takes the stream reliably here, so that it sees every posture
+    # the node takes the stream reliably here and runs every message however late (no
+    # latest-wins skipping on a busy machine), so that it sees every posture
     node = MuscleNode(context=probe.ctx, parameter_overrides=[
         Parameter("scene_file", value=str(scene)), Parameter("diagnostics_rate", value=0.0),
+        Parameter("max_lag", value=10.0),
         Parameter("qos_overrides./joint_states.subscription.reliability", value="reliable"),
         Parameter("qos_overrides./joint_states.subscription.depth", value=100)])
     probe.executor.add_node(node)
