@@ -75,6 +75,11 @@ def cmd_bench(args) -> int:
     stages = STAGES if args.stage == "all" else (args.stage,)
     muscles = [m.strip() for m in args.muscles.split(",") if m.strip()] if args.muscles else None
     try:
+        if args.report:
+            from .bench.report import write_report
+            write_report(args.report, _resolve_scene(args.scene), quick=args.quick,
+                         osim_model=args.osim, command=" ".join(["muscle-ros"] + sys.argv[1:]))
+            return 0
         run_bench(_resolve_scene(args.scene), postures=args.postures, quick=args.quick,
                   stages=stages, muscles=muscles, motion=args.motion, baseline=args.baseline,
                   rounds=args.rounds, messages=args.messages)
@@ -201,6 +206,11 @@ def main(argv=None) -> int:
     p.add_argument("--rounds", type=int, default=5,
                    help="alternating rounds with --baseline (default 5)")
     p.add_argument("--quick", action="store_true", help="a short run (for smoke tests)")
+    p.add_argument("--report", default=None, metavar="DIR",
+                   help="write the speed-against-error report (Markdown, PNG plots, JSON) "
+                        "into DIR instead of printing the stages")
+    p.add_argument("--osim", default=None, metavar="MODEL.osim",
+                   help="with --report: the OpenSim model to compare against (needs opensim)")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("render", help="draw the muscles at a posture into a PNG")

@@ -39,6 +39,7 @@ Everything here is numpy/scipy; the simulation goes through :class:`muscle_ros.S
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -517,7 +518,8 @@ class Sweep:
     wraps_deg : (k,) nominal turning angle of the exact path (deg)
     exact, length : (k,) m; error : (k,) relative ``(length - exact) / exact``
     iterations : (k,) Newton iterations per update; residual : (k,) final largest net
-    force on a dynamic node / pretension; clearance : (k,) smallest scaled radius
+    force on a dynamic node / pretension; clearance : (k,) smallest scaled radius;
+    seconds : (k,) wall time of each update (s)
     """
 
     shape: str
@@ -531,6 +533,7 @@ class Sweep:
     iterations: np.ndarray
     residual: np.ndarray
     clearance: np.ndarray
+    seconds: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def mean_error(self) -> float:
@@ -570,14 +573,17 @@ def run_sweep(shape: str, n_nodes: int, *, tolerance: float | None = None,
     rows = []
     for w in wraps_deg:
         q = case.q_for_wrap(w)
+        t0 = time.perf_counter()
         m = scene.update({case.joint: q})["wrap"]
+        dt = time.perf_counter() - t0
         exact = case.exact_length(q)
         rows.append((w, exact, m.length, (m.length - exact) / exact, m.iterations, m.residual,
-                     case.clearance(m.nodes)))
+                     case.clearance(m.nodes), dt))
     cols = [np.array(c, dtype=np.float64) for c in zip(*rows)]
     opts = scene.options
     return Sweep(shape, n_nodes, opts.tolerance, opts.max_iterations,
-                 cols[0], cols[1], cols[2], cols[3], cols[4].astype(int), cols[5], cols[6])
+                 cols[0], cols[1], cols[2], cols[3], cols[4].astype(int), cols[5], cols[6],
+                 cols[7])
 
 
 def error_table(shapes=SHAPES, node_counts=NODE_COUNTS, tolerances=TOLERANCES,
