@@ -149,6 +149,11 @@ def time_step_figures(scene, postures: list, log, steps=TIME_STEPS,
             xs.append(np.concatenate([m.nodes for m in r]))
         return np.stack(xs), cost
 
+    scene.reset()
+    names = [m.name for m in scene.update(postures[0])]
+    owner = np.concatenate([np.full(len(m.nodes), j) for j, m in
+                            enumerate(scene.update(postures[0]))])
+
     trajectory(steps[0])                      # warm up (compiles the dynamic path)
     ref, _ = trajectory(reference)
     res = {"default_time_step": Options().time_step, "reference_time_step": reference,
@@ -157,8 +162,10 @@ def time_step_figures(scene, postures: list, log, steps=TIME_STEPS,
         x, cost = trajectory(dt)
         dist = 1e3 * np.linalg.norm(x - ref, axis=-1)
         err = float(dist.max())
+        per_muscle = {n: float(dist[:, owner == j].max()) for j, n in enumerate(names)}
         res["steps"].append({"time_step": dt, "worst_node_error_mm": err,
                              "median_node_error_mm": float(np.median(dist)),
+                             "worst_node_error_by_muscle_mm": per_muscle,
                              "median_update_ms": 1e3 * _median(cost[1:])})
         log(f"  dynamic time step {dt:g} s: worst node distance from the {reference:g} s "
             f"run {err:.3f} mm, {1e3 * _median(cost[1:]):.3f} ms per update")
@@ -328,10 +335,13 @@ def _plots(fig_data: dict, out_dir: str) -> dict:
     vals = [r["time_step"] for r in ts]
     d = next((i for i, v in enumerate(vals)
               if math.isclose(v, fig_data["time_step"]["default_time_step"])), None)
-    _pareto(ax, [("dynamic", [r["median_update_ms"] for r in ts],
+    _pareto(ax, [("worst node", [r["median_update_ms"] for r in ts],
                   [max(r["worst_node_error_mm"], 1e-6) for r in ts],
-                  [f"{v:g} s" for v in vals], d)],
-            "median update (ms)", "worst node distance from the reference (mm)",
+                  [f"{v:g} s" for v in vals], d),
+                 ("median node", [r["median_update_ms"] for r in ts],
+                  [max(r["median_node_error_mm"], 1e-6) for r in ts],
+                  ["" for _ in vals], d)],
+            "median update (ms)", "node distance from the reference (mm)",
             f"dynamic time step (reference {fig_data['time_step']['reference_time_step']:g} s)")
     ax.set_xscale("log")
     ax.set_yscale("log")
@@ -489,6 +499,15 @@ def _markdown(f: dict, plots: dict) -> str:
                  [[f"{r['time_step']:g}", f"{r['worst_node_error_mm']:.4f}",
                    f"{r['median_node_error_mm']:.4f}",
                    f"{r['median_update_ms']:.3f}"] for r in ts["steps"]])
+    worst = {}
+    for r in ts["steps"]:
+        by = r["worst_node_error_by_muscle_mm"]
+        m = max(by, key=by.get)
+        second = max(v for k, v in by.items() if k != m) if len(by) > 1 else 0.0
+        worst[r["time_step"]] = (m, by[m], second)
+    md += ["Worst muscle per step (the next worst muscle after it): " + "; ".join(
+        f"{dt:g} s: {m} {v:.2f} mm (next {s2:.2f} mm)" for dt, (m, v, s2) in worst.items())
+        + ".", ""]
     md += ["![time step](time_step.png)", ""]
 
     md += ["## Cost per stage and baselines", ""]
