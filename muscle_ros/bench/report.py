@@ -75,26 +75,38 @@ def geodesic_figures(quick: bool, log) -> dict:
     for line in A.format_error_table(table).splitlines():
         log("  " + line)
 
-    def row(s, **extra):
+    repeats = 2 if quick else 5
+    wraps = kw.get("wraps_deg", A.WRAPS_DEG)
+    cases = {s: A.wrap_case(s) for s in shapes}
+
+    def cost_us(s, **sweep_kw):
+        # the sweep is a handful of updates: its own timing, and (repeats - 1) re-runs of
+        # the same sweep, keep the least median so the machine's noise counts least
+        runs = [s.seconds] + [A.run_sweep(s.shape, s.n_nodes, wraps_deg=wraps,
+                                          case=cases[s.shape], **sweep_kw).seconds
+                              for _ in range(repeats - 1)]
+        return 1e6 * min(_median(r) for r in runs)
+
+    def row(s, sweep_kw=None, **extra):
         return dict(extra, shape=s.shape, worst_abs_error_pct=100 * abs(s.worst_error),
                     mean_error_pct=100 * s.mean_error, median_iterations=s.median_iterations,
-                    median_update_us=1e6 * _median(s.seconds[1:] if len(s.seconds) > 1
-                                                   else s.seconds))
+                    median_update_us=cost_us(s, **(sweep_kw or {})))
     res = {"default_nodes": A.DEFAULT_NODES, "default_tolerance": Options().tolerance,
            "default_influence_m": DEFAULT_INFLUENCE,
            "wraps_deg": [float(w) for w in table["wraps_deg"]],
+           "cost_repeats": repeats,
            "nodes": [row(s, nodes=s.n_nodes) for s in table["nodes"]],
            "tolerance": [], "influence": []}
     for s in table["tolerance"]:
         r = table["reference"][s.shape]
-        res["tolerance"].append(row(s, tolerance=s.tolerance, length_vs_reference=float(
+        res["tolerance"].append(row(s, {"tolerance": s.tolerance}, tolerance=s.tolerance,
+                                    length_vs_reference=float(
             np.abs(s.length - r.length).max() / r.length.min())))
     for shape in shapes:
-        case = A.wrap_case(shape)
         for h in infl:
-            s = A.run_sweep(shape, A.DEFAULT_NODES, influence=h, case=case,
-                            wraps_deg=kw.get("wraps_deg", A.WRAPS_DEG))
-            res["influence"].append(row(s, influence_m=h))
+            s = A.run_sweep(shape, A.DEFAULT_NODES, influence=h, case=cases[shape],
+                            wraps_deg=wraps)
+            res["influence"].append(row(s, {"influence": h}, influence_m=h))
             log(f"  {shape} influence {h:.0e} m: worst error {100 * abs(s.worst_error):.4f} %")
     return res
 
@@ -436,7 +448,8 @@ def _markdown(f: dict, plots: dict) -> str:
 
     md += ["## Cost against error: action lines against exact geodesics", "",
            f"One-muscle wrap scenes ({', '.join(shapes)}), the end swept over "
-           f"{len(g['wraps_deg'])} wrap angles; error = worst |simulated - exact| / exact. "
+           f"{len(g['wraps_deg'])} wrap angles; error = worst |simulated - exact| / exact; cost = "
+           f"the least median update time over {g['cost_repeats']} runs of the sweep. "
            f"Defaults: {g['default_nodes']} nodes, tolerance {g['default_tolerance']:g}, "
            f"influence {g['default_influence_m']:g} m.", ""]
     md += _table(["shape", "nodes", "worst error %", "median update us", "median iterations"],
