@@ -231,15 +231,17 @@ def stage_figures(scene_path: str, scene, postures: list, quick: bool, log) -> d
     return res
 
 
-def peer_figures(osim_model: str | None, scene_path: str, quick: bool, log) -> dict:
-    """OpenSim (with a model) and MuJoCo: measured only when installed."""
+def peer_figures(osim_model: str | None, quick: bool, log) -> dict:
+    """OpenSim (with a model: the model imported, against OpenSim's own) and MuJoCo:
+    measured only when installed."""
     res = {"opensim": {"installed": _installed("opensim")},
            "mujoco": {"installed": _installed("mujoco")}}
+    log(f"  installed: opensim {res['opensim']['installed']}, mujoco {res['mujoco']['installed']}")
     if res["opensim"]["installed"] and osim_model:
         from . import osim_compare
-        sweeps = tuple((c, lo, hi) for c, lo, hi in osim_compare.DEFAULT_SWEEPS)
-        rep = osim_compare.compare(osim_model, step_deg=5.0 if quick else 1.0, sweeps=sweeps)
+        rep = osim_compare.compare(osim_model, step_deg=5.0 if quick else 1.0)
         res["opensim"]["model"] = os.path.basename(osim_model)
+        log(json.dumps(_clean(rep["sweeps"]), indent=1))
         res["opensim"]["sweeps"] = {
             c: {"worst_length_error_mm": {m: 1e3 * v for m, v in
                                           s["worst_length_error_m"].items()},
@@ -581,7 +583,7 @@ def write_report(out_dir: str, scene_path: str, quick: bool = False,
         section("geodesics")
         f["geodesic"] = geodesic_figures(quick, log)
         section("peers")
-        f["peers"] = peer_figures(osim_model, scene_path, quick, log)
+        f["peers"] = peer_figures(osim_model, quick, log)
         section("lod")
         f["lod"] = lod_figures(scene_path, quick, log)
         section("contraction rules")
