@@ -35,7 +35,6 @@ import math
 import os
 import shutil
 import signal
-import struct
 import sys
 import tempfile
 import time
@@ -79,68 +78,15 @@ class ProcessStats:
         return self.messages / self.cpu_seconds if self.cpu_seconds > 0 else 0.0
 
 
-_ENCODED: dict = {}
-_U32 = struct.Struct("<I")
-_PAD = (b"", b"\0\0\0", b"\0\0", b"\0")     # by len % 4: to the next 4-byte boundary
-
-
-def _cdr_raw(text: str) -> bytes:
-    """A CDR string without its alignment: uint32 length with the NUL, bytes, NUL.
-    Names and keys (the same every message) are kept; values are not."""
-    raw = _ENCODED.get(text)
-    if raw is None:
-        b = text.encode("utf-8")
-        raw = _U32.pack(len(b) + 1) + b + b"\0"
-        if len(_ENCODED) < 4096:
-            _ENCODED[text] = raw
-    return raw
-
-
-def _cdr_string(out: bytearray, text: str) -> None:
-    """A CDR string at a 4-aligned position: uint32 length with the NUL, bytes, NUL."""
-    out += _PAD[len(out) & 3]
-    out += _cdr_raw(text)
-
-
 def diagnostic_array_cdr(reports, sec: int, nanosec: int, frame_id: str,
                          hardware_id: str) -> bytes:
     """CDR bytes of the ``diagnostic_msgs/DiagnosticArray`` the node publishes on
     ``muscle_diagnostics`` for ``reports`` (:class:`~muscle_ros.ros.diagnostics.MuscleReport`):
-    one status per muscle named ``muscle_node: <muscle>``. Written directly (plain
-    little-endian CDR: every field is a string, a byte or a uint32, so alignment is
-    only the padding before a 4-byte field); the tests compare it with rosbags'
-    serializer byte for byte. rosbags' serializer of the message objects measured
-    about 20 times slower, as much as the model's update.
-
-    One buffer from the encapsulation header on (4 bytes, so positions modulo 4 are
-    those of the CDR body); the loop is inlined, since it runs for every key and
-    value of every muscle (about 250 strings a message of the bundled scene)."""
-    out = bytearray(b"\x00\x01\x00\x00")          # encapsulation: CDR little endian
-    out += struct.pack("<iI", int(sec), int(nanosec))
-    out += _cdr_raw(frame_id)                      # at offset 12: aligned
-    out += _PAD[len(out) & 3]
-    out += _U32.pack(len(reports))
-    hw = _cdr_raw(hardware_id or "muscle_ros")
-    pad, u32, cached = _PAD, _U32.pack, _ENCODED.get
-    for r in reports:
-        out.append(r.severity)                      # level: a byte, no alignment
-        out += pad[len(out) & 3]
-        out += _cdr_raw(f"{NODE_NAME}: {r.muscle}")
-        out += pad[len(out) & 3]
-        out += _cdr_raw(r.message)
-        out += pad[len(out) & 3]
-        out += hw
-        out += pad[len(out) & 3]
-        out += u32(len(r.values))
-        for key, value in r.values:
-            out += pad[len(out) & 3]
-            out += cached(key) or _cdr_raw(key)
-            out += pad[len(out) & 3]
-            b = value.encode("utf-8")
-            out += u32(len(b) + 1)
-            out += b
-            out += b"\0"
-    return bytes(out)
+    one status per muscle named ``muscle_node: <muscle>``, written by the node's own
+    encoder (:func:`~muscle_ros.ros.diagnostics.encode_diagnostic_array`), so the
+    offline output and the live topic carry the same bytes."""
+    from .ros.diagnostics import encode_diagnostic_array
+    return encode_diagnostic_array(reports, NODE_NAME, hardware_id, sec, nanosec, frame_id)
 
 
 class _MeshFolders:

@@ -28,11 +28,30 @@ T_POSE = {"shoulder_abduction": math.pi / 2, "forearm_pronation": math.pi / 2}
 
 
 def euler_zxy(r: np.ndarray) -> np.ndarray:
-    """(F, 3, 3) rotations -> (F, 3) degrees (z, x, y) with R = Rz Rx Ry."""
+    """(F, 3, 3) rotations -> (F, 3) degrees (z, x, y) with R = Rz Rx Ry. The clips the
+    tests write are only as exact as this, so it checks that the angles give ``r`` back
+    (they do not at the sequence's own lock, x = +-90 deg, which no test clip reaches)."""
     b = np.arcsin(np.clip(r[:, 2, 1], -1.0, 1.0))
     c = np.arctan2(-r[:, 2, 0], r[:, 2, 2])
     a = np.arctan2(-r[:, 0, 1], r[:, 1, 1])
+    back = _rz(a) @ _rx(b) @ _ry(c)
+    assert np.abs(back - r).max() < 1e-9, "a test clip rotation at the Euler sequence's lock"
     return np.degrees(np.stack([a, b, c], axis=1))
+
+
+def _rz(t):
+    c, s, o, z = np.cos(t), np.sin(t), np.ones_like(t), np.zeros_like(t)
+    return np.stack([c, -s, z, s, c, z, z, z, o], axis=-1).reshape(-1, 3, 3)
+
+
+def _rx(t):
+    c, s, o, z = np.cos(t), np.sin(t), np.ones_like(t), np.zeros_like(t)
+    return np.stack([o, z, z, z, c, -s, z, s, c], axis=-1).reshape(-1, 3, 3)
+
+
+def _ry(t):
+    c, s, o, z = np.cos(t), np.sin(t), np.ones_like(t), np.zeros_like(t)
+    return np.stack([c, z, s, z, o, z, -s, z, c], axis=-1).reshape(-1, 3, 3)
 
 
 def random_rotations(rng, n: int, scale: float = 0.6) -> np.ndarray:

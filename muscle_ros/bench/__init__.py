@@ -19,8 +19,7 @@ Benchmarks use the public API only (``Scene`` and its results, the public functi
 """
 from __future__ import annotations
 
-import os
-import platform
+from .machine import machine
 
 STAGES = ("lines", "mesh", "markers", "node", "two-process", "accuracy", "process",
           "volumes")
@@ -29,27 +28,6 @@ STAGES = ("lines", "mesh", "markers", "node", "two-process", "accuracy", "proces
 EXTRA_STAGES = ("soak", "lod")
 #: the stages that ``--baseline`` times with both revisions
 BASELINE_STAGES = ("lines", "mesh")
-
-
-def machine() -> str:
-    """One line: CPU model, cores, Python, numpy and numba versions."""
-    import numpy as np
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    try:
-        import numba
-        nb = f"numba {numba.__version__}"
-    except ImportError:
-        nb = "no numba"
-    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, "
-            f"numpy {np.__version__}, {nb}")
 
 
 def run_bench(scene_path: str, postures: int = 2000, quick: bool = False, out=print,

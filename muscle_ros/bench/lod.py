@@ -112,7 +112,7 @@ def main(argv=None) -> int:
     p.add_argument("scene", nargs="?", default=None)
     p.add_argument("--postures", type=int, default=12)
     args = p.parse_args(argv)
-    from . import machine
+    from .machine import machine
     print(f"machine: {machine()}")
     run(args.scene or bundled_scene_path(), args.postures)
     return 0

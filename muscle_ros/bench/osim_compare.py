@@ -21,11 +21,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import time
 
 import numpy as np
+
+from .machine import machine
 
 #: A step in OpenSim's length this far (m) beyond its neighbours' is a jump of its path.
 JUMP_THRESHOLD = 0.3e-3
@@ -165,7 +166,7 @@ def compare(model_path: str, scene_path: str | None = None, sweeps=DEFAULT_SWEEP
     scene = Scene(spec)
     muscles = [m.name for m in spec.muscles]
     report = {"model": os.path.basename(model_path), "scene": scene_path or "imported",
-              "margin": margin, "step_deg": step_deg, "machine": _machine(), "sweeps": {}}
+              "margin": margin, "step_deg": step_deg, "machine": machine(), "sweeps": {}}
     for coordinate, lo, hi in sweeps:
         deg = np.arange(lo, hi + 1e-9, step_deg)
         q = np.radians(deg)
@@ -194,10 +195,6 @@ def compare(model_path: str, scene_path: str | None = None, sweeps=DEFAULT_SWEEP
                                                      muscles),
         }
     return report
-
-
-def _machine() -> str:
-    return f"{platform.machine()} {platform.processor() or ''} {os.cpu_count()} cpus".strip()
 
 
 def print_report(report: dict) -> None:

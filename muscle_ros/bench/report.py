@@ -562,7 +562,7 @@ def write_report(out_dir: str, scene_path: str, quick: bool = False,
     """Measure everything, write ``report.md``, ``report.json``, the PNGs and
     ``bench.log`` into ``out_dir`` (created); return the figures."""
     from ..scene import Scene
-    from . import machine
+    from .machine import machine
     os.makedirs(out_dir, exist_ok=True)
     start = time.perf_counter()
     log_path = os.path.join(out_dir, "bench.log")

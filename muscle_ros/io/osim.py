@@ -56,7 +56,6 @@ import re
 import textwrap
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
-from xml.parsers import expat
 
 import numpy as np
 import yaml
@@ -65,6 +64,7 @@ from ..model.errors import SceneError, suggest
 from ..model.skeleton import Skeleton
 from ..model.spec import JointSpec, SkeletonSpec
 from ..model.transforms import axis_angle_matrix, homogeneous, invert
+from .xml_document import parse_document
 
 __all__ = ["OsimError", "import_osim", "import_osim_text", "scene_document", "scene_yaml",
            "write_scene",
@@ -199,32 +199,9 @@ class _Document:
                             source=self.source)
         if not text.strip():
             raise OsimError("empty document; expected an <OpenSimDocument>", source=self.source)
-        builder = ET.TreeBuilder()
-        parser = expat.ParserCreate()
-
-        def start(tag, attrs):
-            self.lines[builder.start(tag, attrs)] = parser.CurrentLineNumber
-
-        def doctype(name, *_):
-            raise self.error(f"<!DOCTYPE {name}> is not allowed: an .osim file needs no DTD, "
-                             "and entity declarations (<!ENTITY>) are not expanded",
-                             line=parser.CurrentLineNumber)
-
-        def entity(name, *_):
-            raise self.error(f"<!ENTITY {name}> is not allowed: entities are not expanded",
-                             line=parser.CurrentLineNumber)
-
-        parser.StartElementHandler = start
-        parser.EndElementHandler = builder.end
-        parser.CharacterDataHandler = builder.data
-        parser.StartDoctypeDeclHandler = doctype
-        parser.EntityDeclHandler = entity
-        try:
-            parser.Parse(text, True)
-        except expat.ExpatError as exc:
-            raise self.error(f"malformed XML: {expat.ErrorString(exc.code)}",
-                             line=exc.lineno) from None
-        return builder.close()
+        return parse_document(
+            text, self.lines, lambda detail, line, column: self.error(detail, line=line),
+            "an .osim file needs no DTD, and entity declarations (<!ENTITY>) are not expanded")
 
     # -- element helpers ------------------------------------------------------
     def name(self, el: ET.Element, what: str) -> str:

@@ -24,12 +24,12 @@ from __future__ import annotations
 import math
 import re
 import xml.etree.ElementTree as ET
-from xml.parsers import expat
 
 import numpy as np
 
 from ..model.errors import suggest
 from ..model.spec import JOINT_TYPES, JointSpec, SkeletonSpec
+from .xml_document import parse_document
 
 __all__ = ["UrdfError", "skeleton_from_urdf"]
 
@@ -103,34 +103,11 @@ class _Document:
                             source=self.source)
         if empty:
             raise UrdfError("empty document; expected a <robot> element", source=self.source)
-        builder = ET.TreeBuilder()
-        parser = expat.ParserCreate()
-
-        def start(tag, attrs):
-            element = builder.start(tag, attrs)
-            self.lines[element] = parser.CurrentLineNumber
-
-        def doctype(name, *_):
-            raise self.error(
-                f"<!DOCTYPE {name}> is not allowed: a URDF needs no DTD, and entity "
-                "declarations (<!ENTITY>) are not expanded; remove the DOCTYPE",
-                line=parser.CurrentLineNumber)
-
-        def entity(name, *_):  # only reachable inside a DOCTYPE; kept as a second lock
-            raise self.error(f"<!ENTITY {name}> is not allowed: entities are not expanded",
-                             line=parser.CurrentLineNumber)
-
-        parser.StartElementHandler = start
-        parser.EndElementHandler = builder.end
-        parser.CharacterDataHandler = builder.data
-        parser.StartDoctypeDeclHandler = doctype
-        parser.EntityDeclHandler = entity
-        try:
-            parser.Parse(text, True)
-        except expat.ExpatError as exc:
-            raise self.error(f"malformed XML: {expat.ErrorString(exc.code)}",
-                             line=exc.lineno, column=exc.offset + 1) from None
-        return builder.close()
+        return parse_document(
+            text, self.lines,
+            lambda detail, line, column: self.error(detail, line=line, column=column),
+            "a URDF needs no DTD, and entity declarations (<!ENTITY>) are not expanded; "
+            "remove the DOCTYPE")
 
     # -- element helpers ----------------------------------------------------
     def single(self, element: ET.Element, tag: str, what: str) -> ET.Element | None:

@@ -83,7 +83,6 @@ if __name__ == "__main__":       # python -m muscle_ros.ros.node: before the slo
     _STOP.install()
 
 import math
-import os
 import threading
 import time
 from dataclasses import dataclass, field
@@ -103,16 +102,16 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..io.scene_file import load_scene_file, load_scene_text
 from ..model import SceneError
 from ..model.options import JOINT_LIMIT_POLICIES, TIME_STEP_RANGE
 from ..model.spec import SOLVER_MODES
-from ..scene import Scene, bundled_scene_path
+from ..scene import Scene
 from . import diagnostics as diag
 from .joint_input import EMPTY, INVALID, MISMATCH, NO_POSITIONS, JointInput, LatestPosture
 from .marker_codec import encode_marker_array
 from . import robot_description
-from .markers import MuscleMarkers, apply_lod
+from .markers import MuscleMarkers
+from .scene_loading import load_scene
 
 __all__ = ["MuscleNode", "main", "load_scene", "NodeStats", "PARAMETERS", "VOLUME_RULES"]
 
@@ -145,31 +144,6 @@ DEFAULT_MARKER_RATE = 30.0
 DEFAULT_MAX_LAG = 0.005
 from ..model.mesh import RULES as VOLUME_RULES  # noqa: E402
 DEFAULT_COLOR = [0.80, 0.25, 0.25, 1.0]
-
-
-# ----------------------------------------------------------------------------
-# Scene loading (no rclpy)
-# ----------------------------------------------------------------------------
-def load_scene(scene_file: str = "", scene_yaml: str = "", muscles=None,
-               lod: float = 1.0) -> tuple[Scene, str]:
-    """Build the scene the node runs; returns ``(scene, label)``.
-
-    ``scene_yaml`` (the YAML text) takes precedence over ``scene_file``; with
-    neither, the bundled arm scene. ``muscles``: names to keep (None or empty:
-    all). ``lod`` scales every muscle mesh's ``rings`` and ``sides``.
-    ``label`` names the source (used as the diagnostics' hardware_id).
-    Raises :class:`SceneError` (bad document), ``FileNotFoundError`` (no bundled
-    scene) or ``KeyError`` (unknown muscle names).
-    """
-    if scene_yaml:
-        base = os.path.dirname(os.path.abspath(scene_file)) if scene_file else os.getcwd()
-        spec = load_scene_text(scene_yaml, base, "scene_yaml")
-        label = "scene_yaml"
-    else:
-        path = scene_file or bundled_scene_path()
-        spec = load_scene_file(path)
-        label = os.path.basename(path)
-    return Scene(apply_lod(spec, lod), list(muscles) if muscles else None), label
 
 
 # ----------------------------------------------------------------------------

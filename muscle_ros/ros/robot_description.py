@@ -25,6 +25,7 @@ from std_msgs.msg import String
 from ..io.urdf import UrdfError, skeleton_from_urdf
 from ..model import SceneError
 from ..model.spec import SceneSpec, SkeletonSpec
+from .scene_loading import load_scene
 
 __all__ = ["RobotDescription", "attach", "with_skeleton", "PARAMETER", "TOPIC"]
 
@@ -99,23 +100,12 @@ class RobotDescription:
     def load_scene(self, scene_file: str = "", scene_yaml: str = "", muscles=None,
                    lod: float = 1.0):
         """The node's ``load_scene`` with the latest description's skeleton."""
-        from ..io.bundled import bundled_scene_path
-        from ..io.scene_file import load_scene_file, load_scene_text
-        from ..scene import Scene
-        from .markers import apply_lod
-        from .node import load_scene
-        import os
         if self.skeleton is None:
             return load_scene(scene_file, scene_yaml, muscles, lod)
-        if scene_yaml:
-            base = os.path.dirname(os.path.abspath(scene_file)) if scene_file else os.getcwd()
-            spec, label = load_scene_text(scene_yaml, base, "scene_yaml"), "scene_yaml"
-        else:
-            path = scene_file or bundled_scene_path()
-            spec, label = load_scene_file(path), os.path.basename(path)
-        spec = with_skeleton(spec, self.skeleton)
-        return (Scene(apply_lod(spec, lod), list(muscles) if muscles else None),
-                f"{label} + {SOURCE}")
+        skeleton = self.skeleton
+        scene, label = load_scene(scene_file, scene_yaml, muscles, lod,
+                                  adapt=lambda spec: with_skeleton(spec, skeleton))
+        return scene, f"{label} + {SOURCE}"
 
     def _refuse(self, reason: str) -> None:
         self.refused += 1
