@@ -266,8 +266,10 @@ def add_arguments(p) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-class _Terminated(Exception):
-    """SIGTERM: unwinds like Ctrl-C, so the temporary files are removed."""
+class _Terminated(BaseException):
+    """SIGTERM: unwinds like Ctrl-C, so the temporary files are removed. A BaseException,
+    as KeyboardInterrupt is: raised wherever the signal lands, it must not be taken for
+    a bad message by an ``except Exception`` on the way out."""
 
 
 def process_main(args) -> int:
