@@ -21,9 +21,10 @@ import numpy as np
 import yaml
 
 from ..model.errors import Problem, SceneError, suggest
-from ..model.spec import (FIELD_EFFECTS, FIELD_SHAPES, JOINT_TYPES, MESH_PROFILES, SOLVER_MODES,
-                          FieldSpec, JointSpec, MeshSpec, MuscleSpec, NodeSpec, SceneSpec,
-                          SegmentSpec, SkeletonSpec, SolverSpec)
+from ..model.spec import (FIELD_EFFECTS, FIELD_SHAPES, JOINT_TYPES, MESH_ELONGATIONS,
+                          MESH_PROFILES, SOLVER_MODES, FieldSpec, JointSpec, MeshSpec,
+                          MuscleSpec, NodeSpec, SceneSpec, SegmentSpec, SkeletonSpec,
+                          SolverSpec)
 from .mesh_files import FORMATS as MESH_FORMATS
 from .mesh_files import MeshFileError, load_mesh
 from .urdf import UrdfError, skeleton_from_urdf
@@ -481,7 +482,8 @@ MUSCLE_KEYS = ("name", "nodes", "segments", "node_mass", "pretension", "belly", 
                "mesh", "range")
 NODE_KEYS = ("position", "bone", "bones", "dynamic", "anchor")
 SEGMENT_KEYS = ("stiffness", "damping", "tendon")
-MESH_KEYS = ("profile", "file", "belly_radius", "tendon_radius", "rings", "sides")
+MESH_KEYS = ("profile", "file", "belly_radius", "tendon_radius", "rings", "sides",
+             "elongation")
 
 
 def _spring(r, doc, path, default):
@@ -665,7 +667,10 @@ def _read_mesh(r, doc, path, base_dir) -> MeshSpec | None:
                           minimum=2, maximum=4096)
     spec.sides = r.number(_get(m, "sides"), f"{path}.sides", default=spec.sides, integer=True,
                           minimum=3, maximum=4096)
-    if _any_none(spec.belly_radius, spec.tendon_radius, spec.rings, spec.sides):
+    spec.elongation = r.string(_get(m, "elongation"), f"{path}.elongation",
+                               default=spec.elongation, choices=MESH_ELONGATIONS)
+    if _any_none(spec.belly_radius, spec.tendon_radius, spec.rings, spec.sides,
+                 spec.elongation):
         return None
     if spec.file is None and spec.rings * spec.sides > MAX_MESH_VERTICES:
         r.add(path, f"expected rings x sides <= {MAX_MESH_VERTICES} vertices, found "

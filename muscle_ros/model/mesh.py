@@ -76,6 +76,21 @@ the vertices. Radial factor ``k`` per rule:
   (measured 5-7x linear blend skinning at 20,500 vertices). Meshes that are not
   closed keep ``lam = 1``.
 
+Where the elongation comes from (``MeshSpec.elongation``, per muscle):
+
+- ``segment`` (default, the paper's): each segment's own ``e``.
+- ``belly``: the belly bulges as a whole: every belly segment gets one elongation,
+  the rest-volume weighted mean ``e_b = sum V0_i e_i / sum V0_i`` over the belly
+  segments (tendon segments keep their own), before the spline. It is for lines
+  whose path points are bound to their bones (as OpenSim's are): there the belly
+  segments between two points on one bone never change length and a joint-crossing
+  segment takes it all, so per segment the belly would bulge at one end only. The
+  volume rule still holds: segment ``i``'s part of the belly keeps its cross-sections
+  scaled by ``1 / e_b`` over its length ``e_i L0_i``, so the belly's volume is ``sum
+  V0_i e_i / e_b = sum V0_i``. ``V0_i = pi mean(r^2) L0_i`` from the radial lengths of
+  the vertices bound to the segment at rest; ``e_b`` is linear in the segment
+  elongations: one sparse map compiled once.
+
 Tendon portions (vertices bound to a tendon segment) are not scaled (k = 1,
 lam = 1). Elongations are clamped to [E_MIN, E_MAX] before use; non-finite
 ones count as 1.
@@ -304,6 +319,9 @@ class MeshModel:
     tri_side : (T,) bool           side triangles: at rest their outward normal is within
                                    60 deg of their vertices' mean radial direction (what
                                    :func:`inverted_triangles` checks)
+    pool : sparse (N-1, N-1) or None;  pool_offset : (N-1,)
+                                   the segment elongations the spline takes, ``pool @ e +
+                                   pool_offset`` (None: ``e`` itself, no muscle pools)
     """
 
     muscle_names: list
@@ -332,6 +350,8 @@ class MeshModel:
     closed: np.ndarray
     rest_volume: np.ndarray
     tri_side: np.ndarray | None = None
+    pool: object = None
+    pool_offset: np.ndarray | None = None
 
     @property
     def n_vertices(self) -> int:
@@ -511,8 +531,51 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
                    param_muscle=cat(p_mus, (0,), np.intp), spline=ops,
                    spline_kind=spline, closed=np.array(closed, dtype=bool),
                    rest_volume=np.zeros(m_count))
-    mm = replace(mm, rest_volume=volumes(mm, rest_v))
+    pool, pool_offset = _belly_pool(mm, x, adr, num, tendon_all, meshes)
+    mm = replace(mm, rest_volume=volumes(mm, rest_v), pool=pool, pool_offset=pool_offset)
     return replace(mm, tri_side=_facing(mm, rest_v, x, fr) > 0.5)
+
+
+def _belly_pool(mm, x, adr, num, tendon, meshes):
+    """The map (sparse (N-1, N-1), offset (N-1,) zeros) from segment elongations to the
+    ones the meshes use: identity except on the belly segments of ``elongation: belly``
+    muscles, which get ``e_b = sum_belly w_i e_i`` with ``w_i`` the segment's share of
+    the belly's rest volume, ``pi mean(r^2) L0_i`` (r the radial lengths of the vertices
+    ``mm`` binds to the segment, L0 the relaxed rest segment lengths ``x`` gives); a
+    belly no vertex is bound to weighs its segments by length. None, None when no
+    muscle pools."""
+    pooled = [m for m, spec in enumerate(meshes)
+              if getattr(spec, "elongation", "segment") == "belly"]
+    if not pooled:
+        return None, None
+    n_seg = max(len(x) - 1, 0)
+    keep = np.ones(n_seg, dtype=bool)
+    rows, cols, vals = [], [], []
+    offset = np.zeros(n_seg)
+    for m in pooled:
+        a, n = int(adr[m]), int(num[m])
+        segs = np.arange(a, a + n - 1)
+        L0 = np.linalg.norm(np.diff(x[a:a + n], axis=0), axis=1)
+        belly = ~tendon[segs]
+        keep[segs[belly]] = False
+        sl = mm.vertex_slice(m)
+        seg_of = mm.bind_node[sl, 0].astype(np.intp) - a       # the muscle's segment index
+        r2 = np.bincount(seg_of, mm.bind_radial[sl] ** 2, minlength=n - 1)
+        count = np.bincount(seg_of, minlength=n - 1)
+        vol = np.where(count > 0, r2 / np.maximum(count, 1), 0.0) * L0 * np.pi
+        w = vol[belly] if vol[belly].sum() > 0 else L0[belly]
+        w = w / w.sum()
+        for s in segs[belly]:
+            rows.append(np.full(int(belly.sum()), s))
+            cols.append(segs[belly])
+            vals.append(w)
+    ident = np.flatnonzero(keep)
+    rows.append(ident)
+    cols.append(ident)
+    vals.append(np.ones(len(ident)))
+    pool = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows),
+                                                 np.concatenate(cols))), shape=(n_seg, n_seg))
+    return pool, offset
 
 
 def _rest_radial(frames, bind_node, w, local):
@@ -532,6 +595,8 @@ def param_elongation(mesh_model: MeshModel, elongation) -> np.ndarray:
     """Elongation (U,) at each distinct vertex parameter (see :func:`vertex_elongation`)."""
     e = np.asarray(elongation, dtype=np.float64)
     e = np.clip(np.where(np.isfinite(e), e, 1.0), E_MIN, E_MAX)
+    if mesh_model.pool is not None:         # ``elongation: belly`` muscles
+        e = np.clip(mesh_model.pool @ e + mesh_model.pool_offset, E_MIN, E_MAX)
     area = mesh_model.spline_kind == "area"
     if area:
         e = 1.0 / e

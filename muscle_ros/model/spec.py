@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["JOINT_TYPES", "FIELD_SHAPES", "FIELD_EFFECTS", "MESH_PROFILES", "SOLVER_MODES",
+__all__ = ["JOINT_TYPES", "FIELD_SHAPES", "FIELD_EFFECTS", "MESH_PROFILES",
+           "MESH_ELONGATIONS", "SOLVER_MODES",
            "JointSpec", "SkeletonSpec", "NodeSpec", "SegmentSpec", "MeshSpec", "MuscleSpec",
            "FieldSpec", "SolverSpec", "SceneSpec"]
 
@@ -27,6 +28,9 @@ FIELD_SHAPES = ("ellipsoid", "metaball", "capsule")
 FIELD_EFFECTS = ("repel", "attract")
 #: Generated muscle surface profiles (a muscle may bring a mesh file instead).
 MESH_PROFILES = ("fusiform", "cylinder")
+#: Where a mesh takes its line's length change: each segment its own (the paper's), or the
+#: belly as a whole, tendons inextensible (for lines whose path points are bound to bones).
+MESH_ELONGATIONS = ("segment", "belly")
 #: How the action lines are solved.
 SOLVER_MODES = ("quasi_static", "dynamic")
 
@@ -90,6 +94,7 @@ class MeshSpec:
     tendon_radius: float = 0.003
     rings: int = 24
     sides: int = 16
+    elongation: str = "segment"   # MESH_ELONGATIONS
     vertices: np.ndarray | None = field(default=None, compare=False, repr=False)
     triangles: np.ndarray | None = field(default=None, compare=False, repr=False)
 
