@@ -42,15 +42,15 @@ skeleton:
       parent: thorax
       child: scapula
       origin: {xyz: [-0.008, -0.161, 0.027], rpy: [0.0, 0.0, 0.0]}
-    # about -y (thorax lateral axis): + raises the arm forward; arm26 r_shoulder_elev is the same
-    # motion
+    # arm26's r_shoulder_elev axis (3.4 deg from the thorax lateral axis -y): + raises the arm
+    # forward; lower limit -60 deg (extension), as far as arm26's sweeps are compared
     - name: shoulder_flexion
       type: revolute
       parent: scapula
       child: shoulder_link1
       origin: {xyz: [-0.00955, -0.009, -0.034], rpy: [0.0, 0.0, 0.0]}
-      axis: [0.0, -1.0, 0.0]
-      limit: {lower: -1.0, upper: 3.1416}
+      axis: [-0.0588981, -0.998261, 0.0023]
+      limit: {lower: -1.0472, upper: 3.1416}
     # about -x (forward axis): + raises the arm sideways, away from the body (-y)
     - name: shoulder_abduction
       type: revolute
@@ -93,158 +93,198 @@ skeleton:
       origin: {xyz: [0.00832, -0.04286, -0.24001], rpy: [0.0, 0.0, 0.0]}
 
 muscles:
-  # biceps_long: arm26 BIClong; 12 nodes, 0.429 m as authored.
-  # EA 12 N belly / 850 N tendon = about 200 / 3e+04 N/m per segment
-  # (mean belly segment 58 mm, tendon segment 28 mm);
-  # damping about 15 % of critical for one segment and one node
+  # biceps_long: arm26 BIClong; 14 nodes (5 dynamic), 0.425 m as authored.
+  # EA 12 N belly / 850 N tendon. arm26's path points are nodes bound to
+  # their bones; dynamic nodes only where the path wraps or crosses the elbow. The tendon
+  # segments of a wrapping span take the belly's EA: zero-force length 0, a string that
+  # stays taut (a span of stiff tendon between bound nodes goes slack when it shortens,
+  # and a slack span has no unique shape; doc/arm_scene.md)
   - name: biceps_long
     belly: {stiffness: 12.0, damping: 0.02}
     tendon: {stiffness: 850.0, damping: 0.1}
     node_mass: 0.01
     pretension: 1.0
-    mesh: {profile: fusiform, belly_radius: 0.018, tendon_radius: 0.004, rings: 64, sides: 32}
+    mesh: {profile: fusiform, belly_radius: 0.018, tendon_radius: 0.004, rings: 64, sides: 32, elongation: belly}
     range: {shortening: 0.3, lengthening: 0.3}
     nodes:
-      - {position: [-0.03923, -0.14795, 0.00347], bone: scapula, dynamic: false}   # 0: BIClong-P1 (supraglenoid tubercle)
-      - {position: [-0.02894, -0.15639, 0.01391], bone: scapula, dynamic: true, anchor: 3000.0}   # 1: BIClong-P2
-      - {position: [-0.01729, -0.16259, 0.02336], bones: {scapula: 0.5, humerus: 0.5}, dynamic: true}   # 2: BIClonghh wrap (tangent point 1 at rest)
-      - {position: [-0.004, -0.17233, 0.02198], bones: {scapula: 0.25, humerus: 0.75}, dynamic: true}   # 3: BIClonghh wrap (tangent point 2 at rest)
-      - {position: [0.00376, -0.18028, 0.01093], bone: humerus, dynamic: true, anchor: 3000.0}   # 4: BIClong-P3
-      - {position: [0.00623, -0.18201, -0.01211], bone: humerus, dynamic: true, anchor: 3000.0}   # 5: BIClong-P4
-      - {position: [-0.0041, -0.17136, -0.03527], bone: humerus, dynamic: true}   # 6: BIClong-P5
-      - {position: [-0.00687, -0.16835, -0.08436], bone: humerus, dynamic: true}   # 7: BIClong-P6
-      - {position: [-0.00052, -0.17024, -0.12825], bone: humerus, dynamic: true}   # 8: BIClong-P7
-      - {position: [0.00525, -0.1637, -0.1824], bone: humerus, dynamic: true}   # 9: BIClong-P8
-      - {position: [0.00066, -0.1716, -0.2641], bones: {humerus: 0.5, radius: 0.5}, dynamic: true}   # 10: elbow crossing (belly/tendon junction)
-      - {position: [-0.00394, -0.17949, -0.34579], bone: radius, dynamic: false}   # 11: BIClong-P9 (radial tuberosity)
-    segments:   # stiffness and damping from belly / tendon
+      - {position: [-0.039235, -0.14795, 0.00347], bone: scapula, dynamic: false}   # 0: BIClong-P1
+      - {position: [-0.028945, -0.15639, 0.01391], bone: scapula, dynamic: false}   # 1: BIClong-P2
+      - {position: [-0.0219146, -0.160306, 0.01798], bones: {scapula: 0.8, humerus: 0.2}, dynamic: true}   # 2: wraps BIClonghh
+      - {position: [-0.0146654, -0.164664, 0.0209435], bones: {scapula: 0.6, humerus: 0.4}, dynamic: true}   # 3: wraps BIClonghh
+      - {position: [-0.0074509, -0.169926, 0.0203111], bones: {scapula: 0.4, humerus: 0.6}, dynamic: true}   # 4: wraps BIClonghh
+      - {position: [-0.0014632, -0.175209, 0.0162482], bones: {scapula: 0.2, humerus: 0.8}, dynamic: true}   # 5: wraps BIClonghh
+      - {position: [0.003765, -0.18028, 0.01093], bone: humerus, dynamic: false}   # 6: BIClong-P3
+      - {position: [0.006235, -0.18201, -0.01211], bone: humerus, dynamic: false}   # 7: BIClong-P4
+      - {position: [-0.004095, -0.17136, -0.03527], bone: humerus, dynamic: false}   # 8: BIClong-P5
+      - {position: [-0.006865, -0.16835, -0.08436], bone: humerus, dynamic: false}   # 9: BIClong-P6
+      - {position: [-0.000515, -0.17024, -0.12825], bone: humerus, dynamic: false}   # 10: BIClong-P7
+      - {position: [0.005255, -0.1637, -0.1824], bone: humerus, dynamic: false}   # 11: BIClong-P8
+      - {position: [0.00066, -0.171595, -0.264095], bones: {humerus: 0.5, radius: 0.5}, dynamic: true}   # 12: elbow crossing (belly/tendon junction)
+      - {position: [-0.003935, -0.17949, -0.34579], bone: radius, dynamic: false}   # 13: BIClong-P9
+    segments:
       - {tendon: true}   # 0-1
-      - {tendon: true}   # 1-2
-      - {tendon: true}   # 2-3
-      - {tendon: true}   # 3-4
-      - {tendon: true}   # 4-5
-      - {tendon: true}   # 5-6
-      - {tendon: false}   # 6-7
-      - {tendon: false}   # 7-8
+      - {tendon: true, stiffness: 12.0}   # 1-2
+      - {tendon: true, stiffness: 12.0}   # 2-3
+      - {tendon: true, stiffness: 12.0}   # 3-4
+      - {tendon: true, stiffness: 12.0}   # 4-5
+      - {tendon: true, stiffness: 12.0}   # 5-6
+      - {tendon: true}   # 6-7
+      - {tendon: true}   # 7-8
       - {tendon: false}   # 8-9
       - {tendon: false}   # 9-10
-      - {tendon: true}   # 10-11
-  # biceps_short: arm26 BICshort; 8 nodes, 0.342 m as authored.
-  # EA 9.1 N belly / 1700 N tendon = about 200 / 3e+04 N/m per segment
-  # (mean belly segment 46 mm, tendon segment 57 mm);
-  # damping about 15 % of critical for one segment and one node
+      - {tendon: false}   # 10-11
+      - {tendon: false}   # 11-12
+      - {tendon: true, stiffness: 12.0}   # 12-13
+  # biceps_short: arm26 BICshort; 8 nodes (2 dynamic), 0.342 m as authored.
+  # EA 9.1 N belly / 1700 N tendon. arm26's path points are nodes bound to
+  # their bones; dynamic nodes only where the path wraps or crosses the elbow. The tendon
+  # segments of a wrapping span take the belly's EA: zero-force length 0, a string that
+  # stays taut (a span of stiff tendon between bound nodes goes slack when it shortens,
+  # and a slack span has no unique shape; doc/arm_scene.md)
   - name: biceps_short
     belly: {stiffness: 9.1, damping: 0.02}
     tendon: {stiffness: 1700.0, damping: 0.3}
     node_mass: 0.01
     pretension: 1.0
-    mesh: {profile: fusiform, belly_radius: 0.016, tendon_radius: 0.004, rings: 64, sides: 32}
+    mesh: {profile: fusiform, belly_radius: 0.016, tendon_radius: 0.004, rings: 64, sides: 32, elongation: belly}
     range: {shortening: 0.3, lengthening: 0.3}
     nodes:
-      - {position: [0.00468, -0.13475, -0.01231], bone: scapula, dynamic: false}   # 0: BICshort-P1 (coracoid process)
-      - {position: [-0.00707, -0.14507, -0.04004], bone: scapula, dynamic: true, anchor: 3000.0}   # 1: BICshort-P2
-      - {position: [-0.00673, -0.15203, -0.0614], bones: {scapula: 0.5, humerus: 0.5}, dynamic: true}   # 2: shoulder crossing
-      - {position: [-0.00638, -0.15899, -0.08276], bone: humerus, dynamic: true}   # 3: BICshort-P3
-      - {position: [-0.00052, -0.15921, -0.12825], bone: humerus, dynamic: true}   # 4: BICshort-P4
-      - {position: [0.00525, -0.1637, -0.1824], bone: humerus, dynamic: true}   # 5: BICshort-P5
-      - {position: [0.00066, -0.1716, -0.2641], bones: {humerus: 0.5, radius: 0.5}, dynamic: true}   # 6: elbow crossing (belly/tendon junction)
-      - {position: [-0.00394, -0.17949, -0.34579], bone: radius, dynamic: false}   # 7: BICshort-P6 (radial tuberosity)
-    segments:   # stiffness and damping from belly / tendon
+      - {position: [0.004675, -0.13475, -0.01231], bone: scapula, dynamic: false}   # 0: BICshort-P1
+      - {position: [-0.007075, -0.14507, -0.04004], bone: scapula, dynamic: false}   # 1: BICshort-P2
+      - {position: [-0.006725, -0.15203, -0.0614], bones: {scapula: 0.5, humerus: 0.5}, dynamic: true}   # 2: shoulder crossing
+      - {position: [-0.006375, -0.15899, -0.08276], bone: humerus, dynamic: false}   # 3: BICshort-P3
+      - {position: [-0.000515, -0.15921, -0.12825], bone: humerus, dynamic: false}   # 4: BICshort-P4
+      - {position: [0.005255, -0.1637, -0.1824], bone: humerus, dynamic: false}   # 5: BICshort-P5
+      - {position: [0.00066, -0.171595, -0.264095], bones: {humerus: 0.5, radius: 0.5}, dynamic: true}   # 6: elbow crossing (belly/tendon junction)
+      - {position: [-0.003935, -0.17949, -0.34579], bone: radius, dynamic: false}   # 7: BICshort-P6
+    segments:
       - {tendon: true}   # 0-1
       - {tendon: false}   # 1-2
       - {tendon: false}   # 2-3
       - {tendon: false}   # 3-4
       - {tendon: false}   # 4-5
       - {tendon: false}   # 5-6
-      - {tendon: true}   # 6-7
-  # brachialis: arm26 BRA; 7 nodes, 0.153 m as authored.
-  # EA 5.7 N belly / 340 N tendon = about 200 / 3e+04 N/m per segment
-  # (mean belly segment 28 mm, tendon segment 11 mm);
-  # damping about 15 % of critical for one segment and one node
+      - {tendon: true, stiffness: 9.1}   # 6-7
+  # brachialis: arm26 BRA; 10 nodes (8 dynamic), 0.148 m as authored.
+  # EA 5.7 N belly / 340 N tendon. arm26's path points are nodes bound to
+  # their bones; dynamic nodes only where the path wraps or crosses the elbow. The tendon
+  # segments of a wrapping span take the belly's EA: zero-force length 0, a string that
+  # stays taut (a span of stiff tendon between bound nodes goes slack when it shortens,
+  # and a slack span has no unique shape; doc/arm_scene.md)
   - name: brachialis
     belly: {stiffness: 5.7, damping: 0.01}
     tendon: {stiffness: 340.0, damping: 0.06}
     node_mass: 0.01
     pretension: 1.0
-    mesh: {profile: fusiform, belly_radius: 0.015, tendon_radius: 0.005, rings: 64, sides: 32}
+    mesh: {profile: fusiform, belly_radius: 0.015, tendon_radius: 0.005, rings: 64, sides: 32, elongation: belly}
     range: {shortening: 0.35, lengthening: 0.3}
     nodes:
-      - {position: [-0.01075, -0.1664, -0.1809], bone: humerus, dynamic: false}   # 0: BRA-P1 (anterior distal humerus)
-      - {position: [-0.0051, -0.16403, -0.22644], bone: humerus, dynamic: true}   # 1: belly
-      - {position: [0.00211, -0.16206, -0.27178], bone: humerus, dynamic: true}   # 2: belly
-      - {position: [0.00676, -0.16121, -0.29887], bones: {humerus: 0.75, ulna: 0.25}, dynamic: true}   # 3: TRI cylinder wrap (tangent point 1 at rest)
-      - {position: [0.004, -0.16084, -0.30988], bones: {humerus: 0.5, ulna: 0.5}, dynamic: true}   # 4: TRI cylinder wrap
-      - {position: [-0.00385, -0.16007, -0.31806], bones: {humerus: 0.25, ulna: 0.75}, dynamic: true}   # 5: TRI cylinder wrap (tangent point 2 at rest)
-      - {position: [-0.01465, -0.1586, -0.3213], bone: ulna, dynamic: false}   # 6: BRA-P2 (ulnar tuberosity)
-    segments:   # stiffness and damping from belly / tendon
+      - {position: [-0.010745, -0.1664, -0.1809], bone: humerus, dynamic: false}   # 0: BRA-P1
+      - {position: [-0.007869, -0.164918, -0.210846], bones: {humerus: 0.7969, ulna: 0.2031}, dynamic: true}   # 1: wraps TRI
+      - {position: [-0.0047151, -0.163483, -0.240766], bones: {humerus: 0.5938, ulna: 0.4062}, dynamic: true}   # 2: wraps TRI
+      - {position: [-0.0001727, -0.16176, -0.278852], bones: {humerus: 0.3348, ulna: 0.6652}, dynamic: true}   # 3: wraps TRI
+      - {position: [0.000859, -0.161405, -0.287055], bones: {humerus: 0.279, ulna: 0.721}, dynamic: true}   # 4: wraps TRI
+      - {position: [0.001898, -0.161053, -0.295257], bones: {humerus: 0.2232, ulna: 0.7768}, dynamic: true}   # 5: wraps TRI
+      - {position: [0.0017124, -0.1607, -0.303456], bones: {humerus: 0.1674, ulna: 0.8326}, dynamic: true}   # 6: wraps TRI
+      - {position: [-0.002027, -0.160197, -0.31073], bones: {humerus: 0.1116, ulna: 0.8884}, dynamic: true}   # 7: wraps TRI
+      - {position: [-0.008252, -0.159412, -0.316109], bones: {humerus: 0.0558, ulna: 0.9442}, dynamic: true}   # 8: wraps TRI
+      - {position: [-0.014645, -0.1586, -0.3213], bone: ulna, dynamic: false}   # 9: BRA-P2
+    segments:
       - {tendon: false}   # 0-1
       - {tendon: false}   # 1-2
       - {tendon: false}   # 2-3
       - {tendon: false}   # 3-4
       - {tendon: false}   # 4-5
-      - {tendon: true}   # 5-6
-  # triceps_long: arm26 TRIlong; 10 nodes, 0.278 m as authored.
-  # EA 16 N belly / 420 N tendon = about 250 / 3e+04 N/m per segment
-  # (mean belly segment 64 mm, tendon segment 14 mm);
-  # damping about 15 % of critical for one segment and one node
+      - {tendon: false}   # 5-6
+      - {tendon: false}   # 6-7
+      - {tendon: false}   # 7-8
+      - {tendon: true, stiffness: 5.7}   # 8-9
+  # triceps_long: arm26 TRIlong; 20 nodes (15 dynamic), 0.278 m as authored.
+  # EA 16 N belly / 420 N tendon. arm26's path points are nodes bound to
+  # their bones; dynamic nodes only where the path wraps or crosses the elbow. The tendon
+  # segments of a wrapping span take the belly's EA: zero-force length 0, a string that
+  # stays taut (a span of stiff tendon between bound nodes goes slack when it shortens,
+  # and a slack span has no unique shape; doc/arm_scene.md)
   - name: triceps_long
     belly: {stiffness: 16.0, damping: 0.03}
     tendon: {stiffness: 420.0, damping: 0.07}
     node_mass: 0.01
     pretension: 1.0
-    mesh: {profile: fusiform, belly_radius: 0.02, tendon_radius: 0.005, rings: 64, sides: 32}
+    mesh: {profile: fusiform, belly_radius: 0.02, tendon_radius: 0.005, rings: 64, sides: 32, elongation: belly}
     range: {shortening: 0.3, lengthening: 0.3}
     nodes:
-      - {position: [-0.05365, -0.14723, -0.01373], bone: scapula, dynamic: false}   # 0: TRIlong-P1 (infraglenoid tubercle)
-      - {position: [-0.05174, -0.15117, -0.0415], bones: {scapula: 0.5, humerus: 0.5}, dynamic: true}   # 1: shoulder crossing, behind the humeral head
-      - {position: [-0.04808, -0.15733, -0.08143], bones: {scapula: 0.2, humerus: 0.8}, dynamic: true}   # 2: belly
-      - {position: [-0.04469, -0.16336, -0.12141], bone: humerus, dynamic: true}   # 3: TRIlong-P2
-      - {position: [-0.04938, -0.15783, -0.23337], bone: humerus, dynamic: true}   # 4: TRIlong-P3
-      - {position: [-0.04458, -0.15786, -0.2471], bone: humerus, dynamic: true}   # 5: distal tendon
-      - {position: [-0.03978, -0.15789, -0.26084], bones: {humerus: 0.8, ulna: 0.2}, dynamic: true}   # 6: distal tendon
-      - {position: [-0.03498, -0.15792, -0.27457], bones: {humerus: 0.7, ulna: 0.3}, dynamic: true}   # 7: TRIlong-P4 (above the olecranon fossa)
-      - {position: [-0.03416, -0.15742, -0.28075], bones: {humerus: 0.4, ulna: 0.6}, dynamic: true}   # 8: over the TRI cylinder in flexion
-      - {position: [-0.03334, -0.15692, -0.28694], bone: ulna, dynamic: false}   # 9: TRIlong-P5 (olecranon)
-    segments:   # stiffness and damping from belly / tendon
-      - {tendon: true}   # 0-1
+      - {position: [-0.05365, -0.14723, -0.01373], bone: scapula, dynamic: false}   # 0: TRIlong-P1
+      - {position: [-0.0532107, -0.14802, -0.0190069], bones: {scapula: 0.951, humerus: 0.049}, dynamic: true}   # 1: wraps TRIlonghh, TRIlongglen
+      - {position: [-0.0527713, -0.148811, -0.0242839], bones: {scapula: 0.902, humerus: 0.098}, dynamic: true}   # 2: wraps TRIlonghh, TRIlongglen
+      - {position: [-0.052332, -0.149601, -0.0295608], bones: {scapula: 0.853, humerus: 0.147}, dynamic: true}   # 3: wraps TRIlonghh, TRIlongglen
+      - {position: [-0.0518927, -0.150392, -0.0348377], bones: {scapula: 0.804, humerus: 0.196}, dynamic: true}   # 4: wraps TRIlonghh, TRIlongglen
+      - {position: [-0.0514533, -0.151182, -0.0401147], bones: {scapula: 0.755, humerus: 0.245}, dynamic: true}   # 5: wraps TRIlonghh, TRIlongglen
+      - {position: [-0.051014, -0.151973, -0.0453916], bones: {scapula: 0.706, humerus: 0.294}, dynamic: true}   # 6: wraps TRIlonghh, TRIlongglen
+      - {position: [-0.0505746, -0.152763, -0.0506685], bones: {scapula: 0.657, humerus: 0.343}, dynamic: true}   # 7: wraps TRIlonghh, TRIlongglen
+      - {position: [-0.0501353, -0.153554, -0.0559455], bones: {scapula: 0.608, humerus: 0.392}, dynamic: true}   # 8: wraps TRIlonghh, TRIlongglen
+      - {position: [-0.049696, -0.154344, -0.0612224], bones: {scapula: 0.5589, humerus: 0.4411}, dynamic: true}   # 9: wraps TRIlonghh, TRIlongglen
+      - {position: [-0.0492566, -0.155135, -0.0664993], bones: {scapula: 0.5099, humerus: 0.4901}, dynamic: true}   # 10: wraps TRIlonghh, TRIlongglen
+      - {position: [-0.0467512, -0.159642, -0.0965931], bones: {scapula: 0.2305, humerus: 0.7695}, dynamic: true}   # 11: wraps TRIlonghh, TRIlongglen
+      - {position: [-0.044685, -0.16336, -0.12141], bone: humerus, dynamic: false}   # 12: TRIlong-P2
+      - {position: [-0.049385, -0.15783, -0.23337], bone: humerus, dynamic: false}   # 13: TRIlong-P3
+      - {position: [-0.034975, -0.15792, -0.27457], bone: humerus, dynamic: false}   # 14: TRIlong-P4
+      - {position: [-0.034649, -0.15772, -0.277044], bones: {humerus: 0.8, ulna: 0.2}, dynamic: true}   # 15: wraps TRI
+      - {position: [-0.034323, -0.15752, -0.279518], bones: {humerus: 0.6, ulna: 0.4}, dynamic: true}   # 16: wraps TRI
+      - {position: [-0.033997, -0.15732, -0.281992], bones: {humerus: 0.4, ulna: 0.6}, dynamic: true}   # 17: wraps TRI
+      - {position: [-0.033671, -0.15712, -0.284466], bones: {humerus: 0.2, ulna: 0.8}, dynamic: true}   # 18: wraps TRI
+      - {position: [-0.033345, -0.15692, -0.28694], bone: ulna, dynamic: false}   # 19: TRIlong-P5
+    segments:
+      - {tendon: true, stiffness: 16.0}   # 0-1
       - {tendon: false}   # 1-2
       - {tendon: false}   # 2-3
       - {tendon: false}   # 3-4
-      - {tendon: true}   # 4-5
-      - {tendon: true}   # 5-6
-      - {tendon: true}   # 6-7
-      - {tendon: true}   # 7-8
-      - {tendon: true}   # 8-9
-  # triceps_lateral: arm26 TRIlat; 9 nodes, 0.167 m as authored.
-  # EA 9.2 N belly / 340 N tendon = about 250 / 3e+04 N/m per segment
-  # (mean belly segment 37 mm, tendon segment 11 mm);
-  # damping about 15 % of critical for one segment and one node
+      - {tendon: false}   # 4-5
+      - {tendon: false}   # 5-6
+      - {tendon: false}   # 6-7
+      - {tendon: false}   # 7-8
+      - {tendon: false}   # 8-9
+      - {tendon: false}   # 9-10
+      - {tendon: false}   # 10-11
+      - {tendon: false}   # 11-12
+      - {tendon: false}   # 12-13
+      - {tendon: true}   # 13-14
+      - {tendon: true, stiffness: 16.0}   # 14-15
+      - {tendon: true, stiffness: 16.0}   # 15-16
+      - {tendon: true, stiffness: 16.0}   # 16-17
+      - {tendon: true, stiffness: 16.0}   # 17-18
+      - {tendon: true, stiffness: 16.0}   # 18-19
+  # triceps_lateral: arm26 TRIlat; 9 nodes (4 dynamic), 0.167 m as authored.
+  # EA 9.2 N belly / 340 N tendon. arm26's path points are nodes bound to
+  # their bones; dynamic nodes only where the path wraps or crosses the elbow. The tendon
+  # segments of a wrapping span take the belly's EA: zero-force length 0, a string that
+  # stays taut (a span of stiff tendon between bound nodes goes slack when it shortens,
+  # and a slack span has no unique shape; doc/arm_scene.md)
   - name: triceps_lateral
     belly: {stiffness: 9.2, damping: 0.02}
     tendon: {stiffness: 340.0, damping: 0.06}
     node_mass: 0.01
     pretension: 1.0
-    mesh: {profile: fusiform, belly_radius: 0.018, tendon_radius: 0.005, rings: 64, sides: 32}
+    mesh: {profile: fusiform, belly_radius: 0.018, tendon_radius: 0.005, rings: 64, sides: 32, elongation: belly}
     range: {shortening: 0.3, lengthening: 0.4}
     nodes:
-      - {position: [-0.02354, -0.17428, -0.13346], bone: humerus, dynamic: false}   # 0: TRIlat-P1 (posterior humerus)
-      - {position: [-0.04099, -0.17928, -0.15228], bone: humerus, dynamic: true}   # 1: TRIlat-P2
-      - {position: [-0.04519, -0.16855, -0.19283], bone: humerus, dynamic: true}   # 2: belly
-      - {position: [-0.04938, -0.15783, -0.23337], bone: humerus, dynamic: true}   # 3: TRIlat-P3
-      - {position: [-0.04458, -0.15786, -0.2471], bone: humerus, dynamic: true}   # 4: distal tendon
-      - {position: [-0.03978, -0.15789, -0.26084], bones: {humerus: 0.8, ulna: 0.2}, dynamic: true}   # 5: distal tendon
-      - {position: [-0.03498, -0.15792, -0.27457], bones: {humerus: 0.7, ulna: 0.3}, dynamic: true}   # 6: TRIlat-P4 (above the olecranon fossa)
-      - {position: [-0.03416, -0.15742, -0.28075], bones: {humerus: 0.4, ulna: 0.6}, dynamic: true}   # 7: over the TRI cylinder in flexion
-      - {position: [-0.03334, -0.15692, -0.28694], bone: ulna, dynamic: false}   # 8: TRIlat-P5 (olecranon)
-    segments:   # stiffness and damping from belly / tendon
+      - {position: [-0.023535, -0.17428, -0.13346], bone: humerus, dynamic: false}   # 0: TRIlat-P1
+      - {position: [-0.040985, -0.17928, -0.15228], bone: humerus, dynamic: false}   # 1: TRIlat-P2
+      - {position: [-0.049385, -0.15783, -0.23337], bone: humerus, dynamic: false}   # 2: TRIlat-P3
+      - {position: [-0.034975, -0.15792, -0.27457], bone: humerus, dynamic: false}   # 3: TRIlat-P4
+      - {position: [-0.034649, -0.15772, -0.277044], bones: {humerus: 0.8, ulna: 0.2}, dynamic: true}   # 4: wraps TRI
+      - {position: [-0.034323, -0.15752, -0.279518], bones: {humerus: 0.6, ulna: 0.4}, dynamic: true}   # 5: wraps TRI
+      - {position: [-0.033997, -0.15732, -0.281992], bones: {humerus: 0.4, ulna: 0.6}, dynamic: true}   # 6: wraps TRI
+      - {position: [-0.033671, -0.15712, -0.284466], bones: {humerus: 0.2, ulna: 0.8}, dynamic: true}   # 7: wraps TRI
+      - {position: [-0.033345, -0.15692, -0.28694], bone: ulna, dynamic: false}   # 8: TRIlat-P5
+    segments:
       - {tendon: false}   # 0-1
       - {tendon: false}   # 1-2
-      - {tendon: false}   # 2-3
-      - {tendon: true}   # 3-4
-      - {tendon: true}   # 4-5
-      - {tendon: true}   # 5-6
-      - {tendon: true}   # 6-7
-      - {tendon: true}   # 7-8
+      - {tendon: true}   # 2-3
+      - {tendon: true, stiffness: 9.2}   # 3-4
+      - {tendon: true, stiffness: 9.2}   # 4-5
+      - {tendon: true, stiffness: 9.2}   # 5-6
+      - {tendon: true, stiffness: 9.2}   # 6-7
+      - {tendon: true, stiffness: 9.2}   # 7-8
   # brachioradialis: MyoArm BRD; 8 nodes, 0.333 m as authored.
   # EA 7.2 N belly / 1400 N tendon = about 150 / 3e+04 N/m per segment
   # (mean belly segment 48 mm, tendon segment 47 mm);
@@ -392,51 +432,50 @@ muscles:
       - {tendon: true}   # 6-7
 
 fields:
-  # arm26 WrapEllipsoid BIClonghh (r_humerus): the long-head tendon over the humeral head
-  - name: humeral_head_biceps
-    shape: ellipsoid
-    effect: repel
-    bone: humerus
-    centre: [-0.01425, -0.1703, 0.0003]
-    radii: [0.025, 0.02, 0.02]
-    rpy: [-1.05794, -0.08095, 1.26274]
-    strength: 1.0e+4
-    influence: 0.0025
-    muscles: [biceps_long]
-  # arm26 WrapEllipsoid TRIlonghh (r_humerus): the long head behind the humeral head
-  - name: humeral_head_triceps
-    shape: ellipsoid
-    effect: repel
-    bone: humerus
-    centre: [-0.02534, -0.1686, -0.0111]
-    radii: [0.035, 0.02, 0.02]
-    rpy: [1.67331, 0.45953, -2.23767]
-    strength: 1.0e+4
-    influence: 0.004
-    muscles: [triceps_long]
-  # arm26 WrapCylinder TRIlongglen (base = scapula), r 3 mm, length 30 mm
+  # arm26 WrapCylinder 'TRIlongglen' on base, r 3 mm, length 30 mm, quadrant x; margin-compensated: the influence band ends on arm26's surface
   - name: glenoid_triceps
     shape: capsule
     effect: repel
     bone: scapula
-    centre: [-0.0439, -0.1478, -0.0039]
-    radius: 0.003
-    half_length: 0.015
-    rpy: [3.10233, -0.34988, -2.45812]
-    strength: 1.0e+4
-    influence: 0.002
+    centre: [-0.043905, -0.1478, -0.0039]
+    radius: 0.0015
+    half_length: 0.021
+    rpy: [3.10233, -0.349878, -2.45812]
+    strength: 30000
+    influence: 0.0015
     muscles: [triceps_long]
-  # arm26 WrapCylinder TRI (r_humerus), r 16 mm; arm26 gives it TRIlong, TRIlat, TRImed, BRA. A
-  # capsule with a long half-length (60 mm instead of 25 mm) stands in for the cylinder
+  # arm26 WrapEllipsoid 'TRIlonghh' on r_humerus, radii 35, 20, 20 mm, quadrant z; margin-compensated: the influence band ends on arm26's surface
+  - name: humeral_head_triceps
+    shape: ellipsoid
+    effect: repel
+    bone: humerus
+    centre: [-0.025345, -0.1686, -0.0111]
+    radii: [0.028, 0.016, 0.016]
+    rpy: [1.67331, 0.459531, -2.23767]
+    strength: 30000
+    influence: 0.004
+    muscles: [triceps_long]
+  # arm26 WrapEllipsoid 'BIClonghh' on r_humerus, radii 25, 20, 20 mm, quadrant -y; margin-compensated: the influence band ends on arm26's surface
+  - name: humeral_head_biceps
+    shape: ellipsoid
+    effect: repel
+    bone: humerus
+    centre: [-0.014245, -0.1703, 0.0003]
+    radii: [0.02, 0.016, 0.016]
+    rpy: [-1.05794, -0.0809459, 1.26274]
+    strength: 30000
+    influence: 0.004
+    muscles: [biceps_long]
+  # arm26 WrapCylinder 'TRI' on r_humerus, r 16 mm, length 50 mm, quadrant all; margin-compensated: the influence band ends on arm26's surface
   - name: elbow_cylinder
     shape: capsule
     effect: repel
     bone: humerus
-    centre: [-0.01475, -0.1631, -0.2989]
-    radius: 0.016
-    half_length: 0.06
-    rpy: [1.42895, -0.15433, 0.0156]
-    strength: 1.0e+4
+    centre: [-0.014745, -0.1631, -0.2989]
+    radius: 0.012
+    half_length: 0.057
+    rpy: [1.42895, -0.154331, 0.0156026]
+    strength: 30000
     influence: 0.004
     muscles: [triceps_long, triceps_lateral, brachialis]
   # MyoArm sphere Deltoid2_ellipsoid_DELT2 (scapula_r), r 29.7 mm, centred on the humeral head.

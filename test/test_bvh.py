@@ -275,11 +275,22 @@ def test_the_sample_clip_maps_to_a_plausible_relaxed_arm():
     assert np.abs(np.diff(np.degrees(out.positions), axis=0)).max() < 5
 
 
+def _shoulder_lock_distance(abduction):
+    """Degrees between the bundled shoulder's flexion axis and its rotation axis carried
+    by ``abduction`` (rad): 0 would be the gimbal lock."""
+    joints = {j.name: j for j in load_scene_file(BUNDLED).skeleton.joints}
+    n1, n2, n3 = (joints[k].axis / np.linalg.norm(joints[k].axis) for k in
+                  ("shoulder_flexion", "shoulder_abduction", "shoulder_rotation"))
+    return np.array([math.degrees(math.acos(min(1.0, abs(float(
+        (axis_angle_matrix(n2, a) @ n3) @ n1))))) for a in np.atleast_1d(abduction)])
+
+
 def test_passing_near_the_shoulder_gimbal_lock_is_reported_with_frames(tmp_path):
     """The scene's shoulder comes nearest its gimbal lock (flexion and rotation axes
-    lined up) at 92.4 deg abduction, 0.28 deg from it (the rotation axis is tilted);
-    the T-pose (90 deg) is 2.4 deg from it. A clip raising the arm through there is
-    reported with its frames, and still converted exactly."""
+    lined up) at 92.6 deg abduction, 3.1 deg from it (both axes are tilted, arm26's
+    flexion axis and MoBL's humeral axis); the T-pose (90 deg) is 4.0 deg from it. A
+    clip raising the arm through there is reported with its frames (those within 5 deg
+    of the lock), and still converted exactly."""
     n = 56
     ang = {k: np.zeros(n) for k in smooth_arm_angles(1)}
     ang["shoulder_abduction"] = np.linspace(1.2, 1.75, n)
@@ -292,8 +303,10 @@ def test_passing_near_the_shoulder_gimbal_lock_is_reported_with_frames(tmp_path)
     (label,) = out.near_lock
     assert "shoulder_flexion, shoulder_abduction, shoulder_rotation" in label
     frames = out.near_lock[label]
-    lock = math.radians(92.43)
-    expect = np.flatnonzero(np.abs(ang["shoulder_abduction"] - lock) < math.radians(5.0))
+    distance = _shoulder_lock_distance(ang["shoulder_abduction"])
+    assert 3.0 < distance.min() < 3.2
+    expect = np.flatnonzero(distance < 5.0)
+    assert len(expect) > 10
     assert abs(len(frames) - len(expect)) <= 1 and set(frames) >= set(expect[1:-1])
     (warning,) = [w for w in out.warnings if "gimbal lock" in w]
     assert f"frames {frames[0]}-{frames[-1]}" in warning and "convention" in warning

@@ -37,9 +37,6 @@ KNOWN_SNAPS = {
     ("pectoralis_major", "shoulder_abduction"): "28.7 mm at 176.9 deg",
     ("pectoralis_major", "shoulder_flexion"): "19.0 mm at 155.2 deg",
     ("pectoralis_major", "shoulder_rotation"): "10.3 mm at 13.0 deg",
-    ("biceps_long", "shoulder_flexion"): "15.1 mm at 160.7 deg",
-    ("biceps_long", "shoulder_abduction"): "10.3 mm at 53.9 deg",
-    ("biceps_long", "shoulder_rotation"): "7.5 mm at 67.5 deg",
     ("triceps_long", "shoulder_flexion"): "9.8 mm at 156.7 deg",
 }
 

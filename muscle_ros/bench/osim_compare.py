@@ -15,6 +15,12 @@ The ``opensim`` package (4.6 on PyPI) is an optional peer, never a dependency of
 importer: without it this script stops with a message. Default sweeps are arm26's:
 ``r_elbow_flex`` 0..130 deg and ``r_shoulder_elev`` -60..90 deg (``--sweep
 COORD:FROM:TO`` in degrees, repeatable, for other models).
+
+A hand-built scene is compared with ``--scene SCENE.yaml --correspondence MAP.yaml``:
+the map pairs scene muscles with OpenSim muscles and OpenSim coordinates with scene
+joints (``config/maps/arm26_opensim.yaml`` does it for the bundled arm scene); the
+scene then keeps only the paired muscles, so that both sides of the cost ratio
+compute the same paths (OpenSim reads the paired muscles' lengths only).
 """
 from __future__ import annotations
 
@@ -91,18 +97,20 @@ def scene_lengths(scene, coordinate: str, values: np.ndarray, muscles, approach:
 
 
 def interleaved_costs(model_path: str, scene, coordinate: str, values: np.ndarray, muscles,
-                      rounds: int = 7) -> dict:
+                      joint: str | None = None, rounds: int = 7) -> dict:
     """Seconds per posture of OpenSim (set the coordinate, realise positions, read every
     muscle's length), of the scene (one update with meshes) and of the scene's lines
     alone, timed in alternating rounds over the same postures so that a loaded machine
-    weighs on all three alike; the median over rounds of each, and of the ratios."""
+    weighs on all three alike; the median over rounds of each, and of the ratios.
+    ``muscles`` are OpenSim's names; ``joint`` the scene's joint for ``coordinate``."""
+    joint = joint or coordinate
     osim = _opensim()
     model = osim.Model(model_path)
     state = model.initSystem()
     coord = model.getCoordinateSet().get(coordinate)
     paths = [model.getMuscles().get(m).getGeometryPath() for m in muscles]
     for v in np.linspace(0.0, values[0], 30):
-        scene.update({coordinate: float(v)})
+        scene.update({joint: float(v)})
     per = {"opensim": [], "scene": [], "scene_lines_only": []}
     for r in range(rounds):
         order = values if r % 2 == 0 else values[::-1]
@@ -115,17 +123,17 @@ def interleaved_costs(model_path: str, scene, coordinate: str, values: np.ndarra
         per["opensim"].append((time.perf_counter() - start) / len(values))
         start = time.perf_counter()
         for v in order:
-            scene.update({coordinate: float(v)})
+            scene.update({joint: float(v)})
         per["scene"].append((time.perf_counter() - start) / len(values))
         start = time.perf_counter()
         for v in order[::-1]:
-            scene.update({coordinate: float(v)}, meshes=False)
+            scene.update({joint: float(v)}, meshes=False)
         per["scene_lines_only"].append((time.perf_counter() - start) / len(values))
         if r % 2 == 0:                      # the scene's next round starts where it stopped
             for v in order[::-1][-1:]:
-                scene.update({coordinate: float(v)})
+                scene.update({joint: float(v)})
     for v in np.linspace(values[0], 0.0, 30):
-        scene.update({coordinate: float(v)})
+        scene.update({joint: float(v)})
     out = {k: float(np.median(v)) for k, v in per.items()}
     for k in ("scene", "scene_lines_only"):
         out[f"{k}_ratio"] = float(np.median(np.array(per[k]) / np.array(per["opensim"])))
@@ -151,9 +159,29 @@ def _worst(err: np.ndarray) -> np.ndarray:
     return err[idx, np.arange(err.shape[1])]
 
 
+def read_correspondence(path: str) -> tuple[dict, dict]:
+    """A correspondence file: (scene muscle -> OpenSim muscle, OpenSim coordinate -> scene
+    joint). Raises ValueError naming the file and the key when it is not two mappings of
+    names."""
+    import yaml
+
+    with open(path, encoding="utf-8") as f:
+        doc = yaml.safe_load(f)
+    out = []
+    for key in ("muscles", "coordinates"):
+        m = doc.get(key) if isinstance(doc, dict) else None
+        if not isinstance(m, dict) or not m or not all(
+                isinstance(a, str) and isinstance(b, str) for a, b in m.items()):
+            raise ValueError(f"{path}: {key}: expected a mapping of names to names")
+        out.append(dict(m))
+    return out[0], out[1]
+
+
 def compare(model_path: str, scene_path: str | None = None, sweeps=DEFAULT_SWEEPS,
-            step_deg: float = 1.0, margin: str = "surface") -> dict:
-    """Every figure of the comparison as a mapping (lengths in m, angles in deg)."""
+            step_deg: float = 1.0, margin: str = "surface",
+            correspondence: str | None = None) -> dict:
+    """Every figure of the comparison as a mapping (lengths in m, angles in deg), keyed
+    by the scene's muscle names."""
     from ..io.osim import import_osim, scene_document
     from ..io.scene_file import load_scene_file, read_scene
     from ..model.scene import Scene
@@ -163,15 +191,27 @@ def compare(model_path: str, scene_path: str | None = None, sweeps=DEFAULT_SWEEP
     else:
         spec = read_scene(scene_document(import_osim(model_path, margin=margin)), ".",
                           source=model_path)
-    scene = Scene(spec)
-    muscles = [m.name for m in spec.muscles]
+    if correspondence:
+        pairs, joints = read_correspondence(correspondence)
+        missing = sorted(set(pairs) - {m.name for m in spec.muscles})
+        if missing:
+            raise ValueError(f"{correspondence}: muscles {missing} are not in the scene")
+        # only the compared muscles (and the fields acting on them), so that both sides
+        # of the cost ratio compute the same paths
+        scene = Scene(spec, muscles=list(pairs))
+    else:
+        pairs, joints = {m.name: m.name for m in spec.muscles}, {}
+        scene = Scene(spec)
+    muscles, osim_muscles = list(pairs), list(pairs.values())
     report = {"model": os.path.basename(model_path), "scene": scene_path or "imported",
-              "margin": margin, "step_deg": step_deg, "machine": machine(), "sweeps": {}}
+              "margin": margin if not scene_path else "as in the scene",
+              "step_deg": step_deg, "machine": machine(), "muscles": pairs, "sweeps": {}}
     for coordinate, lo, hi in sweeps:
         deg = np.arange(lo, hi + 1e-9, step_deg)
         q = np.radians(deg)
-        ref, _ = opensim_lengths(model_path, coordinate, q, muscles)
-        ours, _, unconverged, nonfinite = scene_lengths(scene, coordinate, q, muscles)
+        joint = joints.get(coordinate, coordinate)
+        ref, _ = opensim_lengths(model_path, coordinate, q, osim_muscles)
+        ours, _, unconverged, nonfinite = scene_lengths(scene, joint, q, muscles)
         ma_ref = -np.gradient(ref, q, axis=0)
         ma_ours = -np.gradient(ours, q, axis=0)
         jumps = _jumps(ref)
@@ -192,7 +232,7 @@ def compare(model_path: str, scene_path: str | None = None, sweeps=DEFAULT_SWEEP
                                        for i, m in enumerate(muscles)},
             "unconverged_updates": unconverged, "nonfinite_updates": nonfinite,
             "seconds_per_posture": interleaved_costs(model_path, scene, coordinate, q,
-                                                     muscles),
+                                                     osim_muscles, joint),
         }
     return report
 
@@ -205,11 +245,14 @@ def print_report(report: dict) -> None:
         cols += [(f"{c} length", s["worst_length_error_m"]),
                  (f"{c} moment arm", s["worst_moment_arm_error_m"]),
                  ("(away from jumps)", s["worst_moment_arm_error_away_from_jumps_m"])]
-    print(f"{report['model']} imported ({report['margin']} margin) against OpenSim; worst "
+    what = ("imported (" + report["margin"] + " margin)" if report["scene"] == "imported"
+            else report["scene"])
+    print(f"{report['model']} {what} against OpenSim; worst "
           f"error (scene - OpenSim) in mm over each sweep, {report['step_deg']:g} deg steps")
     print(f"{'muscle':<12}" + "".join(f"{h:>27}" for h, _ in cols))
     for n in names:
-        print(f"{n:<12}" + "".join(f"{v[n] * 1e3:>+27.2f}" for _, v in cols))
+        label = n if report["muscles"][n] == n else f"{n} ({report['muscles'][n]})"
+        print(f"{label:<12}" + "".join(f"{v[n] * 1e3:>+27.2f}" for _, v in cols))
     for c, s in sweeps.items():
         t = s["seconds_per_posture"]
         print(f"{c} {s['range_deg'][0]:g}..{s['range_deg'][1]:g} deg: {s['postures']} "
@@ -231,6 +274,10 @@ def main(argv=None) -> int:
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("model", help="the .osim file")
     p.add_argument("--scene", default=None, help="a scene YAML (default: import the model)")
+    p.add_argument("--correspondence", default=None, metavar="MAP.yaml",
+                   help="scene muscle -> OpenSim muscle and OpenSim coordinate -> scene "
+                        "joint, for a scene not imported from the model (e.g. "
+                        "config/maps/arm26_opensim.yaml with --scene config/arm.yaml)")
     p.add_argument("--margin", choices=("surface", "outside"), default="surface")
     p.add_argument("--step-deg", type=float, default=1.0)
     p.add_argument("--sweep", action="append", default=None, metavar="COORD:FROM:TO",
@@ -243,7 +290,8 @@ def main(argv=None) -> int:
         for s in args.sweep:
             c, lo, hi = s.rsplit(":", 2)
             sweeps.append((c, float(lo), float(hi)))
-    report = compare(args.model, args.scene, sweeps, args.step_deg, args.margin)
+    report = compare(args.model, args.scene, sweeps, args.step_deg, args.margin,
+                     args.correspondence)
     print_report(report)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
