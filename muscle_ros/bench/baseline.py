@@ -146,15 +146,31 @@ class Worker:
             self.proc.wait()
 
 
+def own_copy(scene_path: str, root: str) -> str:
+    """The baseline's own copy of ``scene_path`` when it is a file of this checkout that
+    the baseline has too (the bundled scene: before and after include its edits, and the
+    older code may not read the newer file), else ``scene_path``."""
+    here = os.path.realpath(package_root())
+    path = os.path.realpath(scene_path)
+    if path.startswith(here + os.sep):
+        other = os.path.join(root, os.path.relpath(path, here))
+        if os.path.isfile(other):
+            return other
+    return scene_path
+
+
 def compare(baseline_root: str, scene_path: str, postures: list[dict], muscles=None,
             meshes: bool = False, rounds: int = 5, warmup_rounds: int = 1) -> dict:
-    """Times (s) per posture of the baseline and the current code, alternating rounds;
-    returns ``{"current": array, "baseline": array, "ratio": median ratio}``."""
+    """Times (s) per posture of the baseline and the current code, alternating rounds,
+    each code on its own copy of the scene file (:func:`own_copy`); returns
+    ``{"current": array, "baseline": array, "ratio": median ratio, "baseline_scene":
+    path}``."""
     job = {"scene": os.path.abspath(scene_path), "muscles": list(muscles) if muscles else None,
            "postures": postures, "meshes": bool(meshes), "warmup_rounds": warmup_rounds}
+    old_scene = own_copy(scene_path, baseline_root)
     workers = {}
     try:
-        workers["baseline"] = Worker(baseline_root, job)
+        workers["baseline"] = Worker(baseline_root, dict(job, scene=os.path.abspath(old_scene)))
         workers["current"] = Worker(package_root(), job)
         for w in workers.values():       # both load and warm up at once; nothing timed yet
             w.wait_ready()
@@ -168,6 +184,8 @@ def compare(baseline_root: str, scene_path: str, postures: list[dict], muscles=N
             w.close()
     out = {k: np.asarray(v) for k, v in times.items()}
     out["ratio"] = float(np.median(out["current"]) / np.median(out["baseline"]))
+    out["baseline_scene"] = os.path.relpath(old_scene, baseline_root) \
+        if old_scene != scene_path else None
     return out
 
 
@@ -181,5 +199,6 @@ def report(label: str, res: dict, baseline_label: str, n_postures: int, rounds: 
     out(f"\nsame-run baseline, {label}: {rounds} alternating rounds of {n_postures} postures, "
         "each code in a fresh process (warmed up first):")
     out(f"  current  ({describe_current()})  {fig(res['current'])}")
-    out(f"  baseline ({baseline_label})  {fig(res['baseline'])}")
+    own = f", on its own {res['baseline_scene']}" if res.get("baseline_scene") else ""
+    out(f"  baseline ({baseline_label}{own})  {fig(res['baseline'])}")
     out(f"  ratio current / baseline (medians): {res['ratio']:.3f}")

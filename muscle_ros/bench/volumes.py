@@ -82,20 +82,6 @@ def random_postures(scene, n: int, seed: int = 0) -> np.ndarray:
     return lo + (hi - lo) * rng.random((n, len(lo)))
 
 
-def _own_copy(scene_path: str, root: str) -> str:
-    """The baseline's own copy of ``scene_path`` when it is a file of this checkout that
-    the baseline has too (the bundled scene: before and after include its edits),
-    else ``scene_path``."""
-    from .baseline import package_root
-    here = os.path.realpath(package_root())
-    path = os.path.realpath(scene_path)
-    if path.startswith(here + os.sep):
-        other = os.path.join(root, os.path.relpath(path, here))
-        if os.path.isfile(other):
-            return other
-    return scene_path
-
-
 def run_worker(root: str, scene_path: str, postures: np.ndarray) -> dict:
     """:data:`WORKER` in a fresh process importing the ``muscle_ros`` under ``root``."""
     env = dict(os.environ)
@@ -248,7 +234,7 @@ def run(scene_path: str, postures: int = 2000, quick: bool = False, baseline: st
     if baseline:
         from . import baseline as bl
         with bl.checkout(baseline) as (root, label):
-            old_scene = _own_copy(scene_path, root)
+            old_scene = bl.own_copy(scene_path, root)
             old = run_worker(root, old_scene, Q)
         res["baseline"] = old
         res["baseline_table"] = _ratio_table(
