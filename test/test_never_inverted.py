@@ -67,15 +67,15 @@ def test_no_segment_collapses(figures, muscle):
     assert figures["emin"][:, j].min() >= COLLAPSED
 
 
-# biceps_long: its line folds back on itself (bends past 150 deg, a 4 mm segment) at the
-# humeral-head wrap in some postures near full elevation; a fold that sharp turns the
-# inner side of any tube bound to the line inside out. The line's behaviour there is
-# the action-line solver's, not the mesh's.
+# biceps_long: from about 75 deg of flexion the humerus brings its groove point P3 within
+# a few mm of its scapular point P2, and the line, bound at both as OpenSim's path is,
+# turns back on itself there by 100-176 deg; a fold that sharp turns the inner side of
+# any tube bound to the line inside out. It is the path's geometry, not the mesh's.
 _LINE_FOLDS = {"biceps_long"}
 
 
 @pytest.mark.parametrize("muscle", [
-    pytest.param(m, marks=pytest.mark.xfail(reason="the line folds at its wrap", strict=False))
+    pytest.param(m, marks=pytest.mark.xfail(reason="the line folds back at its groove point", strict=False))
     if m in _LINE_FOLDS else m for m in MUSCLES])
 def test_no_mesh_turns_inside_out(figures, muscle):
     j = MUSCLES.index(muscle)
