@@ -118,8 +118,8 @@ def render(scene, positions: dict, out_path: str, view: str = "front", lines: bo
         rot, centre = fieldmod.pose_fields(model.lines.fields, bones)
         fs = model.lines.fields
         for f in range(fs.n):
-            radii = fs.radii[f] if fs.shape[f] != fieldmod.CAPSULE else \
-                np.array([fs.radii[f, 0], fs.radii[f, 0], fs.radii[f, 2] + fs.radii[f, 0]])
+            r = fs.surface[f]          # the geometry as given (a surface wrap's surface)
+            radii = r if fs.shape[f] != fieldmod.CAPSULE else np.array([r[0], r[0], r[2] + r[0]])
             w = _ellipsoid_wire(rot[f], centre[f], radii)
             ax.plot_wireframe(w[..., 0], w[..., 1], w[..., 2], color="tab:blue" if fs.repel[f]
                               else "tab:green", lw=0.3, alpha=0.5)

@@ -21,7 +21,8 @@ import numpy as np
 import yaml
 
 from ..model.errors import Problem, SceneError, suggest
-from ..model.spec import (FIELD_EFFECTS, FIELD_SHAPES, JOINT_TYPES, MESH_PROFILES, SOLVER_MODES,
+from ..model.spec import (FIELD_EFFECTS, FIELD_SHAPES, FIELD_SIDES, FIELD_WRAPS, JOINT_TYPES,
+                          MESH_PROFILES, SOLVER_MODES,
                           FieldSpec, JointSpec, MeshSpec, MuscleSpec, NodeSpec, SceneSpec,
                           SegmentSpec, SkeletonSpec, SolverSpec)
 from .mesh_files import FORMATS as MESH_FORMATS
@@ -675,7 +676,7 @@ def _read_mesh(r, doc, path, base_dir) -> MeshSpec | None:
 
 
 FIELD_KEYS = ("name", "shape", "effect", "bone", "centre", "radii", "radius", "half_length",
-              "rpy", "strength", "influence", "muscles")
+              "rpy", "strength", "influence", "muscles", "wrap", "side")
 
 
 def read_field(r: _Reader, doc, path, bones, muscles) -> FieldSpec | None:
@@ -722,6 +723,24 @@ def read_field(r: _Reader, doc, path, bones, muscles) -> FieldSpec | None:
     strength = r.number(_get(f, "strength"), f"{path}.strength", default=1.0e4, positive=True)
     influence = r.number(_get(f, "influence"), f"{path}.influence", default=0.005, positive=True,
                          maximum=MAX_COORDINATE)
+    wrap = r.string(_get(f, "wrap"), f"{path}.wrap", default="band", choices=FIELD_WRAPS)
+    side = r.string(_get(f, "side"), f"{path}.side", default="all", choices=FIELD_SIDES)
+    if wrap == "surface" and effect is not None and shape is not None and (
+            effect != "repel" or shape == "metaball"):
+        r.add(f"{path}.wrap", f"'surface' applies to a repelling ellipsoid or capsule, found "
+              f"{effect} {shape}", "value")
+        wrap = None
+    if wrap == "surface" and radii is not None and influence is not None:
+        smallest = float(radii[0] if shape == "capsule" else radii.min())
+        if not influence < smallest:
+            r.add(f"{path}.influence", f"a surface wrap puts the band inside the surface: "
+                  f"expected influence < the smallest radius {smallest:g} m, found "
+                  f"{influence:g} m", "value")
+            influence = None
+    if shape == "capsule" and side in ("+z", "-z"):
+        r.add(f"{path}.side", f"a capsule acts on a side across its axis (+x, -x, +y, -y), "
+              f"found '{side}'", "value")
+        side = None
     targets = None
     if "muscles" in f:
         lst = r.sequence(f["muscles"], f"{path}.muscles", min_len=1)
@@ -738,9 +757,10 @@ def read_field(r: _Reader, doc, path, bones, muscles) -> FieldSpec | None:
                 elif ref is not None:
                     first[ref] = i
                     targets.append(ref)
-    if _any_none(name, shape, effect, bone, centre, rpy, radii, strength, influence):
+    if _any_none(name, shape, effect, bone, centre, rpy, radii, strength, influence, wrap, side):
         return None
-    return FieldSpec(name, shape, effect, bone, centre, rpy, radii, strength, influence, targets)
+    return FieldSpec(name, shape, effect, bone, centre, rpy, radii, strength, influence, targets,
+                     wrap, side)
 
 
 SOLVER_KEYS = ("mode", "tolerance", "max_iterations", "time_step", "max_gap", "gravity")

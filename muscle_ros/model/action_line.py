@@ -219,6 +219,6 @@ def minimise(model: LineModel, x0, free, pred, field_pose, tol, max_iter, inerti
         np.ascontiguousarray(x0, dtype=np.float64), np.ascontiguousarray(free), pred,
         model.seg_k, model.seg_ell, model.seg_delta, model.seg_c, model.mass, model.anchor,
         model.gravity, float(h), y, xp, up,
-        np.ascontiguousarray(rot), np.ascontiguousarray(centre), fs.radii, fs.shape, fs.repel,
+        np.ascontiguousarray(rot), np.ascontiguousarray(centre), fs.radii, fs.kernel_shape, fs.repel,
         fs.strength, fs.influence, fs.scale, fs.reach, fs.minor, fs.pair_field, fs.pair_seg,
         model.node_scale, model.adr, float(tol), int(max_iter), regularisation(model))

@@ -44,9 +44,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels
-from .kernels import CAPSULE, ELLIPSOID, METABALL
+from .errors import Problem, SceneError
+from .kernels import CAPSULE, ELLIPSOID, METABALL, SIDE_STRIDE
 
 SHAPE_CODE = {"ellipsoid": ELLIPSOID, "metaball": METABALL, "capsule": CAPSULE}
+#: side name -> side code of the kernels (0: every side; 1 + 2 axis + (0 for +, 1 for -))
+SIDE_CODE = {"all": 0, "+x": 1, "-x": 2, "+y": 3, "-y": 4, "+z": 5, "-z": 6}
 
 
 @dataclass(frozen=True)
@@ -55,8 +58,13 @@ class FieldSet:
 
     bone : (F,) int          bone index the field moves with
     local : (F, 4, 4) float  field frame in the bone frame (m)
-    radii : (F, 3) float     ellipsoid/metaball radii; capsule (r, r, half_length) (m)
+    radii : (F, 3) float     ellipsoid/metaball radii; capsule (r, r, half_length) (m):
+                             the field surface the distance is measured from (for a
+                             ``wrap: surface`` field, the given geometry shrunk by the band)
+    surface : (F, 3) float   the geometry as given (the anatomical surface for
+                             ``wrap: surface``; equal to ``radii`` for ``band``) (m)
     shape : (F,) int         ELLIPSOID, METABALL, CAPSULE
+    side : (F,) int          0 acts on every side, else 1 + 2 axis + (0: +, 1: -)
     repel : (F,) bool        True repel, False attract
     strength : (F,) float    k (N/m)
     influence : (F,) float   h (m)
@@ -71,7 +79,9 @@ class FieldSet:
     bone: np.ndarray
     local: np.ndarray
     radii: np.ndarray
+    surface: np.ndarray
     shape: np.ndarray
+    side: np.ndarray
     repel: np.ndarray
     strength: np.ndarray
     influence: np.ndarray
@@ -85,6 +95,13 @@ class FieldSet:
     @property
     def n(self) -> int:
         return len(self.names)
+
+    @property
+    def kernel_shape(self) -> np.ndarray:
+        """(F,) int: the shape code and the side packed as the kernels read them,
+        ``shape + SIDE_STRIDE * side`` (equal to ``shape`` where every field acts on
+        every side)."""
+        return self.shape + SIDE_STRIDE * self.side
 
 
 def compile_fields(specs, bone_index, bone_rest, muscle_segments) -> FieldSet:
@@ -100,11 +117,18 @@ def compile_fields(specs, bone_index, bone_rest, muscle_segments) -> FieldSet:
     world = homogeneous(rpy_matrix(np.array([s.rpy for s in specs]).reshape(-1, 3)),
                         np.array([s.centre for s in specs]).reshape(-1, 3))
     local = invert(bone_rest[bone]) @ world if f else np.zeros((0, 4, 4))
-    radii = np.array([s.radii for s in specs], dtype=np.float64).reshape(-1, 3)
+    surface = np.array([s.radii for s in specs], dtype=np.float64).reshape(-1, 3)
     shape = np.array([SHAPE_CODE[s.shape] for s in specs], dtype=np.intp)
+    side = np.array([SIDE_CODE[getattr(s, "side", "all")] for s in specs], dtype=np.intp)
+    along_axis = [i for i, s in enumerate(specs) if s.shape == "capsule" and side[i] >= 5]
+    if along_axis:              # a capsule's distance does not depend on z along its axis
+        raise SceneError([Problem(f"fields[{i}].side", "a capsule acts on a side across its "
+                                  f"axis (+x, -x, +y, -y), found '{specs[i].side}'", "value")
+                          for i in along_axis])
     repel = np.array([s.effect == "repel" for s in specs], dtype=bool)
     strength = np.array([s.strength for s in specs], dtype=np.float64)
     influence = np.array([s.influence for s in specs], dtype=np.float64)
+    radii = surface_band_radii(specs, surface, shape, influence)
     scale = np.where(shape == CAPSULE, radii[:, 0], radii.min(axis=1)) if f else np.zeros(0)
     reach = np.where(shape == CAPSULE, radii[:, 0] + radii[:, 2],
                      radii.max(axis=1) * (1 + influence / np.maximum(scale, 1e-12))) + influence \
@@ -125,8 +149,48 @@ def compile_fields(specs, bone_index, bone_rest, muscle_segments) -> FieldSet:
     for m, segs in enumerate(muscle_segments.values()):
         seg_muscle[np.asarray(segs, dtype=np.intp)] = m
     pair_num = np.bincount(seg_muscle[pair_seg], minlength=len(muscle_segments)).astype(np.intp)
-    return FieldSet([s.name for s in specs], bone, local, radii, shape, repel, strength,
-                    influence, scale, reach, minor, pair_field, pair_seg, pair_num)
+    return FieldSet([s.name for s in specs], bone, local, radii, surface, shape, side, repel,
+                    strength, influence, scale, reach, minor, pair_field, pair_seg, pair_num)
+
+
+def surface_band_radii(specs, surface, shape, influence) -> np.ndarray:
+    """The field surfaces (F, 3) m the kernels measure from: the given geometry for a
+    ``wrap: band`` field; for ``wrap: surface``, shrunk so that the band's outer edge
+    (where the wall's force is zero) is the given surface -- a capsule's radius
+    ``r - h``; an ellipsoid's radii scaled by ``c = 1 - h/s`` (s the smallest radius):
+    the distance is ``s_f (rho_f - 1)`` with ``s_f = c s`` and ``rho_f = rho / c``, so
+    ``d = h`` exactly where ``rho = 1``, along every direction.
+
+    Raises SceneError (path ``fields[i].influence`` / ``.wrap``) for a surface wrap the
+    band cannot fit inside (h >= the smallest radius), or that is not a repelling
+    ellipsoid or capsule (an attracting or metaball field has no wall to compensate)."""
+    radii = surface.copy()
+    problems = []
+    for i, s in enumerate(specs):
+        if getattr(s, "wrap", "band") != "surface":
+            continue
+        if s.effect != "repel" or s.shape == "metaball":
+            problems.append(Problem(f"fields[{i}].wrap", "'surface' applies to a repelling "
+                                    f"ellipsoid or capsule, found {s.effect} {s.shape}", "value"))
+            continue
+        h = influence[i]
+        if shape[i] == CAPSULE:
+            smallest = surface[i, 0]
+        else:
+            smallest = surface[i].min()
+        if not h < smallest:
+            problems.append(Problem(
+                f"fields[{i}].influence", f"a surface wrap puts the band inside the surface: "
+                f"expected influence < the smallest radius {smallest:g} m, found {h:g} m",
+                "value"))
+            continue
+        if shape[i] == CAPSULE:
+            radii[i, :2] = smallest - h            # the half-length of the axis stays
+        else:
+            radii[i] = surface[i] * (1.0 - h / smallest)
+    if problems:
+        raise SceneError(problems)
+    return radii
 
 
 def pose_fields(fields: FieldSet, bone_T: np.ndarray):

@@ -37,6 +37,8 @@ except ImportError:          # the same source runs as plain Python
 SEG_EPS = 1e-6              # m: regularises zero-length segments (coincident nodes)
 CENTRE_EPS = 1e-9           # scaled radius below which a node is "at" a field's centre
 ELLIPSOID, METABALL, CAPSULE = 0, 1, 2            # field shape codes
+SIDE_STRIDE = 4             # a field's kernel code is shape + SIDE_STRIDE * side (0: all)
+SIDE_BLEND = 0.1            # half-width of a one-sided field's blend, in scaled radius
 REVOLUTE, PRISMATIC, FIXED = 0, 1, 2              # joint kind codes
 MAX_COORDINATE = 1e6        # m: a posture that puts a node farther away is refused
 ARMIJO = 1e-4               # sufficient-decrease constant of the line search
@@ -66,6 +68,19 @@ def _wall(repel, d, h):
     if d > 0.0:
         return e, d * one * one, one * one - 4.0 * u * u * one
     return e, 0.0, 0.0
+
+
+@njit
+def _side_weight(u):
+    """Weight w(u) and dw/du of a one-sided field for the contact point's signed
+    coordinate ``u`` (scaled radius, > 0 on the allowed side): 0 below -SIDE_BLEND,
+    1 above +SIDE_BLEND, the C1 smoothstep ``3 s^2 - 2 s^3`` between."""
+    sb = (u + SIDE_BLEND) / (2.0 * SIDE_BLEND)
+    if sb <= 0.0:
+        return 0.0, 0.0
+    if sb >= 1.0:
+        return 1.0, 0.0
+    return sb * sb * (3.0 - 2.0 * sb), 6.0 * sb * (1.0 - sb) / (2.0 * SIDE_BLEND)
 
 
 @njit
@@ -317,7 +332,8 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
                 vb += rot[f, j, i] * (x[s + 1, j] - centre[f, j])
             pa[i] = va
             pb[i] = vb
-        code = shape[f]
+        side = shape[f] // SIDE_STRIDE
+        code = shape[f] - SIDE_STRIDE * side
         if code == CAPSULE:
             for i in range(3):
                 inv[i] = 1.0 / radii[f, 0]
@@ -365,6 +381,23 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
             alpha = dE / rho
         if e == 0.0 and dE == 0.0 and gamma == 0.0 and alpha == 0.0:
             continue
+        # a one-sided field: E = w(u) Phi, u the contact point's coordinate on the side's
+        # axis (scaled); the curvature terms are w times Phi's, the gradient is exact
+        wgt = 1.0
+        dw = 0.0
+        ax = 0
+        sgn = 1.0
+        if side != 0:
+            ax = (side - 1) // 2
+            sgn = 1.0 if (side - 1) % 2 == 0 else -1.0
+            wgt, dw = _side_weight(sgn * q[ax])
+            if wgt == 0.0:
+                continue
+            dw *= sgn * e              # dE/dq_ax at a fixed contact point
+            e *= wgt
+            dE *= wgt
+            gamma *= wgt
+            alpha *= wgt
         e_muscle[mu] += e
         gamma = max(gamma, 0.0)
         # m = R diag(inv); mn = m n; mm = m m^T
@@ -394,6 +427,8 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
         wb = t
         for i in range(3):
             g = mn[i] * dE
+            if dw != 0.0:
+                g += dw * rot[f, i, ax] * inv[ax]
             grad[s, i] += wa * g
             grad[s + 1, i] += wb * g
             for j in range(3):
@@ -426,6 +461,13 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
                     acc_b += rot[f, i, j] * sl[j] * (t * dqs[j] + q[j])
                 wva[i] = acc_a
                 wvb[i] = acc_b
+            if dw != 0.0:
+                # the contact point slides (dt/dx_a = -W_a / |dq|^2) and so moves along
+                # the side's axis: Phi's share vanishes (t minimises rho), w's does not
+                slide = -dw * dqs[ax] / dq2
+                for i in range(3):
+                    grad[s, i] += slide * wva[i]
+                    grad[s + 1, i] += slide * wvb[i]
             if c >= 0.0:
                 for i in range(3):
                     for j in range(3):

@@ -127,7 +127,7 @@ def _kernel_args(skeleton, lines, rest_segment_length, rest_local):
             lines.seg_k, lines.seg_ell, lines.seg_delta, lines.seg_c, lines.seg_real,
             rest_segment_length, lines.mass, lines.anchor, lines.gravity, lines.node_scale,
             lines.adr, lines.num, lines.node_muscle, fs.pair_num > 0,
-            fs.bone, fs.local, fs.radii, fs.shape, fs.repel, fs.strength, fs.influence,
+            fs.bone, fs.local, fs.radii, fs.kernel_shape, fs.repel, fs.strength, fs.influence,
             fs.scale, fs.reach, fs.minor, fs.pair_field, fs.pair_seg)
 
 

@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["JOINT_TYPES", "FIELD_SHAPES", "FIELD_EFFECTS", "MESH_PROFILES", "SOLVER_MODES",
+__all__ = ["JOINT_TYPES", "FIELD_SHAPES", "FIELD_EFFECTS", "FIELD_WRAPS", "FIELD_SIDES",
+           "MESH_PROFILES", "SOLVER_MODES",
            "JointSpec", "SkeletonSpec", "NodeSpec", "SegmentSpec", "MeshSpec", "MuscleSpec",
            "FieldSpec", "SolverSpec", "SceneSpec"]
 
@@ -25,6 +26,14 @@ JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 FIELD_SHAPES = ("ellipsoid", "metaball", "capsule")
 #: What a force field does to the action lines near it.
 FIELD_EFFECTS = ("repel", "attract")
+#: Where a repelling field's geometry lies relative to its influence band: ``band`` (the
+#: geometry is the inner edge of the band, so a line rests about ``influence`` outside it)
+#: or ``surface`` (the geometry is the anatomical surface the line lies on: the band is
+#: placed inside it; see :mod:`.fields`).
+FIELD_WRAPS = ("band", "surface")
+#: The half of a field's local frame in which it acts (OpenSim's wrap ``quadrant``):
+#: ``all``, or the half-space where that local coordinate has that sign.
+FIELD_SIDES = ("all", "+x", "-x", "+y", "-y", "+z", "-z")
 #: Generated muscle surface profiles (a muscle may bring a mesh file instead).
 MESH_PROFILES = ("fusiform", "cylinder")
 #: How the action lines are solved.
@@ -118,6 +127,8 @@ class FieldSpec:
     strength: float             # N/m
     influence: float            # m
     muscles: list[str] | None   # None: every muscle
+    wrap: str = "band"          # FIELD_WRAPS: "surface" -- the geometry is the surface
+    side: str = "all"           # FIELD_SIDES: where the field acts (local frame half)
 
 
 @dataclass
