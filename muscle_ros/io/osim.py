@@ -1077,17 +1077,17 @@ def _field_doc(w: _Wrap, frame: np.ndarray, muscles: list[str], margin: str) -> 
     h = _influence(w)
     d = {"name": w.name, "effect": "repel", "bone": w.body, "centre": _round(frame[:3, 3]),
          "rpy": _round(_rpy(frame[:3, :3]), 9)}
+    # the OpenSim dimensions as they are; with margin "surface" the core puts the
+    # influence band inside them (wrap: surface), with "outside" outside (wrap: band)
     if w.type == "WrapCylinder":
-        r = float(w.dims[0]) - (h if margin == "surface" else 0.0)
-        d.update(shape="capsule", radius=round(r, 7), half_length=round(_capsule_half_length(w), 7))
+        d.update(shape="capsule", radius=round(float(w.dims[0]), 7),
+                 half_length=round(_capsule_half_length(w), 7))
     else:
-        s = float(w.dims.min())
-        # the core's distance is s_f (rho - 1) with s_f the field's smallest radius: radii
-        # scaled by c = 1 - h/s put the band's edge (d = h) at rho_f = 1 + h/s_f, i.e. on the
-        # OpenSim surface along every axis
-        scale = 1.0 - h / s if margin == "surface" else 1.0
-        d.update(shape="ellipsoid", radii=_round(w.dims * scale))
-    d.update(strength=WRAP_STRENGTH, influence=round(h, 6), muscles=list(muscles))
+        d.update(shape="ellipsoid", radii=_round(w.dims))
+    d.update(strength=WRAP_STRENGTH, influence=round(h, 6), muscles=list(muscles),
+             wrap="surface" if margin == "surface" else "band")
+    if w.quadrant != "all":            # OpenSim's "x" is "+x"
+        d["side"] = w.quadrant if w.quadrant[0] in "+-" else "+" + w.quadrant
     d["_comment"] = (f"{w.type} '{w.name}' on {w.body}, " + (
         f"r {w.dims[0] * 1e3:.3g} mm, length {w.dims[2] * 1e3:.3g} mm" if w.type == "WrapCylinder"
         else f"radii {', '.join(f'{x * 1e3:.3g}' for x in w.dims)} mm") +
@@ -1200,9 +1200,10 @@ def scene_yaml(scene: dict) -> str:
              "only on spans that can wrap.",
              f"# Mesh belly radius = sqrt(max_isometric_force / sigma / pi), sigma = "
              f"{SPECIFIC_TENSION / 1e4:g} N/cm^2 (Arnold et al. 2010).",
-             "# Wrap fields: " + ("margin-compensated (the influence band ends on the OpenSim "
-                                  "surface)" if h.get("margin") == "surface" else
-                                  "the OpenSim surface is the field surface") + "."]
+             "# Wrap fields: " + ("the OpenSim surfaces (wrap: surface, the influence band "
+                                  "inside them)" if h.get("margin") == "surface" else
+                                  "the influence band outside the OpenSim surfaces (wrap: "
+                                  "band)") + "."]
     if h.get("credits"):
         lines += textwrap.wrap(" ".join(h["credits"].split()), 92, initial_indent="# Credits: ",
                                subsequent_indent="#   ")

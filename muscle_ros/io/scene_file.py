@@ -737,6 +737,10 @@ def read_field(r: _Reader, doc, path, bones, muscles) -> FieldSpec | None:
                   f"expected influence < the smallest radius {smallest:g} m, found "
                   f"{influence:g} m", "value")
             influence = None
+    if shape == "metaball" and side not in (None, "all"):
+        r.add(f"{path}.side", f"a metaball acts on every side (side: all), found '{side}'",
+              "value")
+        side = None
     if shape == "capsule" and side in ("+z", "-z"):
         r.add(f"{path}.side", f"a capsule acts on a side across its axis (+x, -x, +y, -y), "
               f"found '{side}'", "value")

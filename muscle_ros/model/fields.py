@@ -120,11 +120,14 @@ def compile_fields(specs, bone_index, bone_rest, muscle_segments) -> FieldSet:
     surface = np.array([s.radii for s in specs], dtype=np.float64).reshape(-1, 3)
     shape = np.array([SHAPE_CODE[s.shape] for s in specs], dtype=np.intp)
     side = np.array([SIDE_CODE[getattr(s, "side", "all")] for s in specs], dtype=np.intp)
-    along_axis = [i for i, s in enumerate(specs) if s.shape == "capsule" and side[i] >= 5]
-    if along_axis:              # a capsule's distance does not depend on z along its axis
-        raise SceneError([Problem(f"fields[{i}].side", "a capsule acts on a side across its "
-                                  f"axis (+x, -x, +y, -y), found '{specs[i].side}'", "value")
-                          for i in along_axis])
+    bad_side = [Problem(f"fields[{i}].side", "a capsule acts on a side across its axis "
+                        f"(+x, -x, +y, -y), found '{s.side}'", "value")
+                for i, s in enumerate(specs) if s.shape == "capsule" and side[i] >= 5]
+    bad_side += [Problem(f"fields[{i}].side", f"a metaball acts on every side (side: all), "
+                         f"found '{s.side}'", "value")
+                 for i, s in enumerate(specs) if s.shape == "metaball" and side[i] != 0]
+    if bad_side:                # a capsule's distance does not depend on z along its axis
+        raise SceneError(bad_side)
     repel = np.array([s.effect == "repel" for s in specs], dtype=bool)
     strength = np.array([s.strength for s in specs], dtype=np.float64)
     influence = np.array([s.influence for s in specs], dtype=np.float64)

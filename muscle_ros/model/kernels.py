@@ -38,7 +38,7 @@ SEG_EPS = 1e-6              # m: regularises zero-length segments (coincident no
 CENTRE_EPS = 1e-9           # scaled radius below which a node is "at" a field's centre
 ELLIPSOID, METABALL, CAPSULE = 0, 1, 2            # field shape codes
 SIDE_STRIDE = 4             # a field's kernel code is shape + SIDE_STRIDE * side (0: all)
-SIDE_BLEND = 0.1            # half-width of a one-sided field's blend, in scaled radius
+SIDE_ROUND = 0.1            # rounding of a one-sided field's edge, in scaled radius
 REVOLUTE, PRISMATIC, FIXED = 0, 1, 2              # joint kind codes
 MAX_COORDINATE = 1e6        # m: a posture that puts a node farther away is refused
 ARMIJO = 1e-4               # sufficient-decrease constant of the line search
@@ -68,19 +68,6 @@ def _wall(repel, d, h):
     if d > 0.0:
         return e, d * one * one, one * one - 4.0 * u * u * one
     return e, 0.0, 0.0
-
-
-@njit
-def _side_weight(u):
-    """Weight w(u) and dw/du of a one-sided field for the contact point's signed
-    coordinate ``u`` (scaled radius, > 0 on the allowed side): 0 below -SIDE_BLEND,
-    1 above +SIDE_BLEND, the C1 smoothstep ``3 s^2 - 2 s^3`` between."""
-    sb = (u + SIDE_BLEND) / (2.0 * SIDE_BLEND)
-    if sb <= 0.0:
-        return 0.0, 0.0
-    if sb >= 1.0:
-        return 1.0, 0.0
-    return sb * sb * (3.0 - 2.0 * sb), 6.0 * sb * (1.0 - sb) / (2.0 * SIDE_BLEND)
 
 
 @njit
@@ -289,6 +276,150 @@ def _centre_direction(minor, s0, s1, s2, inv, capsule, out):
 
 
 @njit
+def _smax(a, b):
+    """Smooth maximum of a and b, rounded over |a - b| < SIDE_ROUND: (value, its
+    derivative in a (that in b is 1 minus it), its second derivative in a - b). C1 and
+    convex; exactly max(a, b) outside the rounding."""
+    dd = a - b
+    if dd >= SIDE_ROUND:
+        return a, 1.0, 0.0
+    if dd <= -SIDE_ROUND:
+        return b, 0.0, 0.0
+    return (0.5 * (a + b) + dd * dd / (4.0 * SIDE_ROUND) + 0.25 * SIDE_ROUND,
+            0.5 + dd / (2.0 * SIDE_ROUND), 0.5 / SIDE_ROUND)
+
+
+@njit
+def _side_point(pa, pb, inv, half, capsule, ax, sgn, t, q, sl):
+    """The scaled point q(t) (written to ``q``) of the local segment pa->pb and the
+    scale ``sl`` of its world derivative (a capsule's axial component does not count
+    along its straight part); returns (D, dD/dt, smax weight a, smax curvature) of the
+    one-sided distance ``D = smax(rho - 1, -u)``, u = sgn q[ax]."""
+    for i in range(3):
+        q[i] = (pa[i] + t * (pb[i] - pa[i])) * inv[i]
+        sl[i] = inv[i]
+    if capsule:
+        z = pa[2] + t * (pb[2] - pa[2])
+        zc = min(max(z, -half), half)
+        q[2] = (z - zc) * inv[2]
+        if z == zc:
+            sl[2] = 0.0
+    rho = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
+    drho = 0.0
+    if rho > 0.0:
+        for i in range(3):
+            drho += q[i] * (pb[i] - pa[i]) * sl[i]
+        drho /= rho
+    u = sgn * q[ax]
+    du = sgn * (pb[ax] - pa[ax]) * inv[ax]
+    dv, a, c2 = _smax(rho - 1.0, -u)
+    return dv, a * drho - (1.0 - a) * du, a, c2
+
+
+@njit
+def _one_sided(x, s, f, side, code, pa, pb, inv, rot, radii, repel, strength, influence,
+               scale, grad, diag, off, ndiag, noff, work, e_muscle, mu):
+    """A one-sided field on segment s: the wall of the allowed half of the shape only --
+    the shape cut by the plane through its centre across the side's axis, its edge
+    rounded (:func:`_smax`): ``D = smax(rho - 1, -u)`` (scaled; u the signed coordinate
+    on the side's axis), ``E = k Phi(s D)`` at the segment's point of least D. D is
+    convex along the segment (a smooth max of convex functions), so that point is
+    unique (found by bisection on dD/dt); E is the largest pointwise energy on the
+    segment and its gradient at that fixed point is exact (envelope theorem). Hessian:
+    ``k (Phi'' s^2 gD gD^T + Phi' s H_D)`` at the fixed point (the part of the sign of
+    Phi' kept with the negative curvature)."""
+    q, sl, gq, v = work[0:3], work[3:6], work[6:9], work[9:12]
+    mm = work[12:21].reshape((3, 3))
+    hq = work[21:30].reshape((3, 3))
+    capsule = code == CAPSULE
+    ax = (side - 1) // 2
+    sgn = 1.0 if (side - 1) % 2 == 0 else -1.0
+    half = radii[f, 2]
+    for i in range(3):
+        inv[i] = 1.0 / radii[f, 0] if capsule else 1.0 / radii[f, i]
+    d0, g0, a, c2 = _side_point(pa, pb, inv, half, capsule, ax, sgn, 0.0, q, sl)
+    d1, g1, a, c2 = _side_point(pa, pb, inv, half, capsule, ax, sgn, 1.0, q, sl)
+    if g0 >= 0.0:
+        t = 0.0
+    elif g1 <= 0.0:
+        t = 1.0
+    else:                          # D is convex in t: its derivative changes sign once
+        lo, hi = 0.0, 1.0
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            dm, gm, a, c2 = _side_point(pa, pb, inv, half, capsule, ax, sgn, mid, q, sl)
+            if gm > 0.0:
+                hi = mid
+            else:
+                lo = mid
+        t = 0.5 * (lo + hi)
+    dist, _, a, c2 = _side_point(pa, pb, inv, half, capsule, ax, sgn, t, q, sl)
+    sc = scale[f]
+    pe, p1, p2 = _wall(repel[f], sc * dist, influence[f])
+    if pe == 0.0 and p1 == 0.0 and p2 == 0.0:
+        return
+    k = strength[f]
+    e_muscle[mu] += k * pe
+    dedd = k * p1 * sc                 # dE/dD
+    d2 = max(k * p2 * sc * sc, 0.0)    # d2E/dD2 (its negative part, attract's inner flank, clipped)
+    rho = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
+    for i in range(3):
+        n = q[i] / rho if rho > CENTRE_EPS else 0.0
+        gq[i] = a * n
+        v[i] = n
+    gq[ax] -= (1.0 - a) * sgn
+    v[ax] += sgn                       # grad(rho - 1) - grad(-u)
+    # H_D = a (I - n n^T) / rho + c2 v v^T  (scaled local frame)
+    for i in range(3):
+        for j in range(3):
+            acc = c2 * v[i] * v[j]
+            if rho > CENTRE_EPS and a > 0.0:
+                ni, nj = q[i] / rho, q[j] / rho
+                acc += a * ((1.0 if i == j else 0.0) - ni * nj) / rho
+            hq[i, j] = acc
+    # world: M = R diag(sl); gradient M gq dE/dD; Hessian blocks M (.) M^T
+    wa = 1.0 - t
+    wb = t
+    for i in range(3):
+        gw = 0.0
+        for j in range(3):
+            gw += rot[f, i, j] * sl[j] * gq[j]
+        gw *= dedd
+        grad[s, i] += wa * gw
+        grad[s + 1, i] += wb * gw
+        v[i] = 0.0
+    for i in range(3):                 # mm = M gq (the direction of the gradient)
+        acc = 0.0
+        for j in range(3):
+            acc += rot[f, i, j] * sl[j] * gq[j]
+        v[i] = acc
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for l in range(3):
+                for m in range(3):
+                    acc += rot[f, i, l] * sl[l] * hq[l, m] * sl[m] * rot[f, j, m]
+            mm[i, j] = acc
+    for i in range(3):
+        for j in range(3):
+            hp = d2 * v[i] * v[j]
+            hd = dedd * mm[i, j]
+            if dedd > 0.0:
+                hp += hd
+                hd = 0.0
+            diag[s, i, j] += wa * wa * hp
+            diag[s + 1, i, j] += wb * wb * hp
+            off[s, i, j] += wa * wb * hp
+            ndiag[s, i, j] += wa * wa * hd
+            ndiag[s + 1, i, j] += wb * wb * hd
+            noff[s, i, j] += wa * wb * hd
+    # the point's sliding along the segment (E = max_t f adds the positive
+    # -f_xt f_xt^T / f_tt) is left out: with it, Newton stalled on lines crossing the
+    # rounded edge in dynamic mode (measured), without it it converges; the gradient
+    # is exact either way
+
+
+@njit
 def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, reach, minor,
             pair_field, pair_seg, grad, diag, off, ndiag, noff, scratch, node_muscle, active,
             e_muscle):
@@ -334,6 +465,11 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
             pb[i] = vb
         side = shape[f] // SIDE_STRIDE
         code = shape[f] - SIDE_STRIDE * side
+        if side != 0:
+            _one_sided(x, s, f, side, code, pa, pb, inv, rot, radii, repel, strength,
+                       influence, scale, grad, diag, off, ndiag, noff, scratch[27:64],
+                       e_muscle, mu)
+            continue
         if code == CAPSULE:
             for i in range(3):
                 inv[i] = 1.0 / radii[f, 0]
@@ -381,23 +517,6 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
             alpha = dE / rho
         if e == 0.0 and dE == 0.0 and gamma == 0.0 and alpha == 0.0:
             continue
-        # a one-sided field: E = w(u) Phi, u the contact point's coordinate on the side's
-        # axis (scaled); the curvature terms are w times Phi's, the gradient is exact
-        wgt = 1.0
-        dw = 0.0
-        ax = 0
-        sgn = 1.0
-        if side != 0:
-            ax = (side - 1) // 2
-            sgn = 1.0 if (side - 1) % 2 == 0 else -1.0
-            wgt, dw = _side_weight(sgn * q[ax])
-            if wgt == 0.0:
-                continue
-            dw *= sgn * e              # dE/dq_ax at a fixed contact point
-            e *= wgt
-            dE *= wgt
-            gamma *= wgt
-            alpha *= wgt
         e_muscle[mu] += e
         gamma = max(gamma, 0.0)
         # m = R diag(inv); mn = m n; mm = m m^T
@@ -427,8 +546,6 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
         wb = t
         for i in range(3):
             g = mn[i] * dE
-            if dw != 0.0:
-                g += dw * rot[f, i, ax] * inv[ax]
             grad[s, i] += wa * g
             grad[s + 1, i] += wb * g
             for j in range(3):
@@ -461,13 +578,6 @@ def _fields(x, rot, centre, radii, shape, repel, strength, influence, scale, rea
                     acc_b += rot[f, i, j] * sl[j] * (t * dqs[j] + q[j])
                 wva[i] = acc_a
                 wvb[i] = acc_b
-            if dw != 0.0:
-                # the contact point slides (dt/dx_a = -W_a / |dq|^2) and so moves along
-                # the side's axis: Phi's share vanishes (t minimises rho), w's does not
-                slide = -dw * dqs[ax] / dq2
-                for i in range(3):
-                    grad[s, i] += slide * wva[i]
-                    grad[s + 1, i] += slide * wvb[i]
             if c >= 0.0:
                 for i in range(3):
                     for j in range(3):
