@@ -343,3 +343,41 @@ def test_fast_motion_in_dynamic_mode_stays_on_the_surface(shape):
         assert m.converged
         worst = min(worst, case.clearance(m.nodes))
     assert worst >= 1 - 5e-4 / case.radii.min()
+
+
+# ---------------------------------------------------------------------------
+# scenes without the new keys are computed exactly as before
+# ---------------------------------------------------------------------------
+#: sum of the relaxed nodes (m, float.hex) of the band wrap scenes below at joint angles
+#: 0, 0.4, 0.9, 0.3 (in that order), recorded with the code before wrap/side existed
+BEFORE = {
+    "sphere": ["0x1.4499aff2cae45p-1", "0x1.3fe45630d6457p-1", "0x1.22031bb7b0bd4p-1",
+               "0x1.42c7994a457e2p-1"],
+    "cylinder": ["0x1.e76a66540e2c5p-2", "0x1.e084f169b7a69p-2", "0x1.b3db14eaf15dfp-2",
+                 "0x1.e4d358e44c5a3p-2"],
+    "ellipsoid": ["0x1.0177929f62c8bp-3", "0x1.13b2e74a7e650p-2", "0x1.9e18d5f681176p-2",
+                  "0x1.df5afcacfdaafp-3"],
+}
+
+
+@pytest.mark.parametrize("shape", A.SHAPES)
+def test_a_band_field_gives_the_numbers_it_gave_before(shape):
+    case = A.wrap_case(shape)
+    sc = Scene.from_yaml(A.wrap_scene_yaml(shape, 12, strength=1e5, influence=2e-4, case=case))
+    got = [float(sc.update({case.joint: q})["wrap"].nodes.sum()).hex()
+           for q in (0.0, 0.4, 0.9, 0.3)]
+    assert got == BEFORE[shape]
+
+
+def test_the_bundled_scene_compiles_fields_without_the_keys_as_before():
+    """A field of the bundled arm scene that uses neither key compiles to its own radii
+    and its plain shape code, so the kernels run the very same arithmetic for it (the
+    scene before the keys existed was checked bit for bit against the code before them
+    on 60 random postures, nodes and vertices)."""
+    from pathlib import Path
+    scene = Scene.from_file(str(Path(__file__).parents[1] / "config" / "arm.yaml"))
+    fs = scene.model.lines.fields
+    plain = [i for i, f in enumerate(scene.spec.fields) if f.wrap == "band" and f.side == "all"]
+    for i in plain:
+        np.testing.assert_array_equal(fs.radii[i], fs.surface[i])
+        assert fs.kernel_shape[i] == fs.shape[i] and fs.side[i] == 0

@@ -342,11 +342,16 @@ def test_wrap_objects_become_fields_with_dynamic_nodes_that_stay_outside(shape, 
     nodes = spec.muscles[0].nodes
     assert nodes[0].dynamic is False and nodes[-1].dynamic is False
     assert sum(n.dynamic for n in nodes) >= 6
-    # the margin is compensated: the band ends on the OpenSim surface (0.02 m)
-    radius = f.radii[0]
+    # the OpenSim surface as it is, a surface wrap: the core puts the band inside it, so
+    # that the band's outer edge is the OpenSim surface (0.02 m)
+    assert f.wrap == "surface" and f.side == "all"
+    opensim = [0.03, 0.02, 0.02] if shape == "ellipsoid" else [0.02] * 3
+    assert list(f.radii[:2]) == pytest.approx(opensim[:2])
+    fs = sc.model.lines.fields
+    radius = fs.radii[0, 0]
     if field_shape == "ellipsoid":   # band edge at scaled radius 1 + h / (smallest radius)
-        edge = f.radii * (1.0 + f.influence / min(f.radii))
-        assert edge == pytest.approx([0.03, 0.02, 0.02] if shape == "ellipsoid" else [0.02] * 3)
+        edge = fs.radii[0] * (1.0 + f.influence / min(fs.radii[0]))
+        assert edge == pytest.approx(opensim)
     else:
         assert radius + f.influence == pytest.approx(0.02)
     centre = np.array([0.0, 0.7, 0.0])
@@ -366,8 +371,9 @@ def test_outside_margin_keeps_the_opensim_surface_as_field_surface():
            "<radius>0.02</radius></WrapSphere>")
     pts = [point("O", "upper", "0.03 -0.1 0"), point("I", "lower", "0.03 -0.08 0")]
     text = model(muscles=muscle(points=pts, wraps=pathwrap("obj")), upper_wraps=xml)
-    _, spec, _ = compiled(text, margin="outside")
-    assert np.allclose(spec.fields[0].radii, 0.02)
+    _, spec, sc = compiled(text, margin="outside")
+    assert np.allclose(spec.fields[0].radii, 0.02) and spec.fields[0].wrap == "band"
+    assert np.allclose(sc.model.lines.fields.radii, 0.02)
 
 
 def test_a_quadrant_puts_the_dynamic_nodes_on_its_side():
@@ -383,6 +389,21 @@ def test_a_quadrant_puts_the_dynamic_nodes_on_its_side():
         sides[q] = (min(xs), max(xs))
     assert sides["+x"][0] > -1e-9 and sides["+x"][1] > 0.015
     assert sides["-x"][1] < 1e-9 and sides["-x"][0] < -0.015
+
+
+@pytest.mark.parametrize("quadrant, side", [("x", "+x"), ("+x", "+x"), ("-y", "-y"),
+                                            ("z", "+z"), ("all", "all")])
+def test_a_quadrant_becomes_the_fields_side(quadrant, side):
+    pts = [point("O", "upper", "0.03 -0.1 0"), point("I", "lower", "0.03 -0.08 0")]
+    xml = (f"<WrapSphere name='obj'><translation>0 -0.3 0</translation>"
+           f"<quadrant>{quadrant}</quadrant><radius>0.02</radius></WrapSphere>")
+    text = model(muscles=muscle(points=pts, wraps=pathwrap("obj")), upper_wraps=xml)
+    assert compiled(text, axes="opensim")[1].fields[0].side == "all"     # the default
+    _, spec, sc = compiled(text, axes="opensim", quadrants="side")
+    assert spec.fields[0].side == side
+    for q in np.linspace(0.0, 1.75, 8):                # converges, finite, either way
+        res = sc.update({"elbow_flex": float(q)})
+        assert res.converged and np.isfinite(node_positions(res, "flexor")).all()
 
 
 def test_a_wrap_range_limits_dynamic_nodes_to_its_spans():

@@ -933,7 +933,7 @@ def _influence(w: _Wrap) -> float:
                                            else w.dims.min()))
 
 
-def _build(doc, m: _Model, axes: str, margin: str) -> dict:
+def _build(doc, m: _Model, axes: str, margin: str, quadrants: str) -> dict:
     to_scene = _frame(ROS_FROM_OPENSIM) if axes == "ros" else _IDENTITY
     bones, sjoints, body_to_bone = _skeleton(doc, m, to_scene)
     rest = {}
@@ -1005,7 +1005,7 @@ def _build(doc, m: _Model, axes: str, margin: str) -> dict:
         if wname not in used_by:
             continue
         fields_doc.append(_field_doc(w, wrap_frame(w, bone_rest[bidx[w.body]]), used_by[wname],
-                                     margin))
+                                     margin, quadrants))
     skeleton = {"bones": bones, "joints": [_joint_doc(j) for j in sjoints]}
     if rest:
         skeleton["rest"] = {k: float(v) for k, v in rest.items()}
@@ -1073,7 +1073,8 @@ def _muscle_doc(mu: _Muscle, nodes: list[dict]) -> dict:
                         mu.tendon_slack, "length_at_rest": total}}
 
 
-def _field_doc(w: _Wrap, frame: np.ndarray, muscles: list[str], margin: str) -> dict:
+def _field_doc(w: _Wrap, frame: np.ndarray, muscles: list[str], margin: str,
+               quadrants: str) -> dict:
     h = _influence(w)
     d = {"name": w.name, "effect": "repel", "bone": w.body, "centre": _round(frame[:3, 3]),
          "rpy": _round(_rpy(frame[:3, :3]), 9)}
@@ -1086,7 +1087,7 @@ def _field_doc(w: _Wrap, frame: np.ndarray, muscles: list[str], margin: str) -> 
         d.update(shape="ellipsoid", radii=_round(w.dims))
     d.update(strength=WRAP_STRENGTH, influence=round(h, 6), muscles=list(muscles),
              wrap="surface" if margin == "surface" else "band")
-    if w.quadrant != "all":            # OpenSim's "x" is "+x"
+    if quadrants == "side" and w.quadrant != "all":      # OpenSim's "x" is "+x"
         d["side"] = w.quadrant if w.quadrant[0] in "+-" else "+" + w.quadrant
     d["_comment"] = (f"{w.type} '{w.name}' on {w.body}, " + (
         f"r {w.dims[0] * 1e3:.3g} mm, length {w.dims[2] * 1e3:.3g} mm" if w.type == "WrapCylinder"
@@ -1099,7 +1100,8 @@ def _field_doc(w: _Wrap, frame: np.ndarray, muscles: list[str], margin: str) -> 
 # Public API
 # ----------------------------------------------------------------------------
 def import_osim_text(text, source: str | None = None, *, approximate: bool = False,
-                     axes: str = "ros", margin: str = "surface") -> dict:
+                     axes: str = "ros", margin: str = "surface",
+                     quadrants: str = "start") -> dict:
     """The scene document (a mapping) of an OpenSim model given as XML text.
 
     ``approximate``: turn conditional and moving path points into dynamic nodes, leave out
@@ -1107,6 +1109,10 @@ def import_osim_text(text, source: str | None = None, *, approximate: bool = Fal
     the default) or ``"opensim"`` (ground coordinates). ``margin``: ``"surface"`` (the
     outer edge of a wrap field's influence band on the OpenSim surface, the default) or
     ``"outside"`` (the field surface on it, the line riding a band width above).
+    ``quadrants``: ``"start"`` (a wrap object's quadrant decides the side the dynamic
+    nodes start on, the field acts on every side; the default) or ``"side"`` (also a
+    one-sided field, ``side:``, acting on the quadrant's half only; doc/osim.md has the
+    measured trade-off).
     The mapping holds keys starting with ``_`` (comments and source figures) that
     :func:`scene_yaml` writes as comments; :func:`scene_document` drops them.
     Raises :class:`OsimError`.
@@ -1115,12 +1121,14 @@ def import_osim_text(text, source: str | None = None, *, approximate: bool = Fal
         raise ValueError(f"axes must be 'ros' or 'opensim', found {axes!r}")
     if margin not in ("surface", "outside"):
         raise ValueError(f"margin must be 'surface' or 'outside', found {margin!r}")
+    if quadrants not in ("start", "side"):
+        raise ValueError(f"quadrants must be 'start' or 'side', found {quadrants!r}")
     doc = _Document(text, source)
     model = _read(doc, approximate)
-    scene = _build(doc, model, axes, margin)
+    scene = _build(doc, model, axes, margin, quadrants)
     scene["_header"] = {"model": model.name, "source": os.path.basename(source or "") or None,
                         "credits": model.credits, "approximations": model.approximations,
-                        "axes": axes, "margin": margin}
+                        "axes": axes, "margin": margin, "quadrants": quadrants}
     return scene
 
 
@@ -1269,8 +1277,11 @@ def add_arguments(p) -> None:
     p.add_argument("--axes", choices=("ros", "opensim"), default="ros",
                    help="scene frame: ros (z up, default) or opensim (ground, y up)")
     p.add_argument("--margin", choices=("surface", "outside"), default="surface",
-                   help="wrap fields: influence band ending on the OpenSim surface (default) "
-                        "or starting at it")
+                   help="wrap fields: the OpenSim surface as a surface wrap, its influence "
+                        "band inside (default), or the band outside it")
+    p.add_argument("--quadrants", choices=("start", "side"), default="start",
+                   help="a wrap quadrant: the side the dynamic nodes start on (default), or "
+                        "also a one-sided field")
 
 
 def import_osim_main(args) -> int:
@@ -1278,7 +1289,7 @@ def import_osim_main(args) -> int:
     import sys
     try:
         scene = write_scene(args.model, args.out, approximate=args.approximate,
-                            axes=args.axes, margin=args.margin)
+                            axes=args.axes, margin=args.margin, quadrants=args.quadrants)
     except (OsimError, OSError) as exc:
         print(f"muscle-ros import-osim: {exc}", file=sys.stderr)
         return 1
