@@ -19,6 +19,21 @@ Shapes (all bound to a bone, posed with it):
 - ``capsule`` (cylinder with round caps; a long one stands in for a cylinder):
   ``d = |p - axis point| - r``; same repel/attract profiles as the ellipsoid.
 
+Two options per field (``FieldSpec.wrap``, ``FieldSpec.side``; doc/scene_format.md):
+
+- ``wrap: surface`` -- the given geometry is the surface the line lies on. The
+  compiler shrinks it by the band (:func:`surface_band_radii`), so the wall's zero is
+  on the given surface and a line under tension rests ``F/k`` inside it (F the force
+  of one contact, about tension x turn per segment) whatever the influence;
+  ``wrap: band`` (the default) keeps the geometry as the field surface.
+- ``side: +x`` ... -- the field is the allowed half of its shape (cut by the plane
+  through its centre across that local axis, the edge rounded):
+  ``D = smax(rho - 1, -u)``, ``u`` the contact point's signed scaled coordinate on
+  the axis, ``E = k Phi(s D)`` at the segment's point of least D
+  (:func:`.kernels._one_sided`). The kernels read the side packed into the shape code
+  (:attr:`FieldSet.kernel_shape`), so a field acting on every side runs the very same
+  arithmetic as before the option existed.
+
 Hessians are the analytic ones. In the local frame every field Hessian has the
 form ``alpha (I - n n^T) + gamma n n^T``, plus a term for the contact point
 sliding along the segment. The positive part goes into the Newton system; the
