@@ -432,51 +432,55 @@ muscles:
       - {tendon: true}   # 6-7
 
 fields:
-  # arm26 WrapCylinder 'TRIlongglen' on base, r 3 mm, length 30 mm, quadrant x; margin-compensated: the influence band ends on arm26's surface
+  # arm26 WrapCylinder 'TRIlongglen' on base, r 3 mm, length 30 mm, quadrant x; a surface wrap: the line lies on arm26's surface
   - name: glenoid_triceps
     shape: capsule
     effect: repel
     bone: scapula
     centre: [-0.043905, -0.1478, -0.0039]
-    radius: 0.0015
+    radius: 0.003
     half_length: 0.021
     rpy: [3.10233, -0.349878, -2.45812]
     strength: 30000
     influence: 0.0015
+    wrap: surface
     muscles: [triceps_long]
-  # arm26 WrapEllipsoid 'TRIlonghh' on r_humerus, radii 35, 20, 20 mm, quadrant z; margin-compensated: the influence band ends on arm26's surface
+  # arm26 WrapEllipsoid 'TRIlonghh' on r_humerus, radii 35, 20, 20 mm, quadrant z; a surface wrap: the line lies on arm26's surface
   - name: humeral_head_triceps
     shape: ellipsoid
     effect: repel
     bone: humerus
     centre: [-0.025345, -0.1686, -0.0111]
-    radii: [0.028, 0.016, 0.016]
+    radii: [0.035, 0.02, 0.02]
     rpy: [1.67331, 0.459531, -2.23767]
     strength: 30000
     influence: 0.004
+    wrap: surface
     muscles: [triceps_long]
-  # arm26 WrapEllipsoid 'BIClonghh' on r_humerus, radii 25, 20, 20 mm, quadrant -y; margin-compensated: the influence band ends on arm26's surface
+  # arm26 WrapEllipsoid 'BIClonghh' on r_humerus, radii 25, 20, 20 mm, quadrant -y; a surface wrap: the line lies on arm26's surface
   - name: humeral_head_biceps
     shape: ellipsoid
     effect: repel
     bone: humerus
     centre: [-0.014245, -0.1703, 0.0003]
-    radii: [0.02, 0.016, 0.016]
+    radii: [0.025, 0.02, 0.02]
     rpy: [-1.05794, -0.0809459, 1.26274]
     strength: 30000
     influence: 0.004
+    wrap: surface
     muscles: [biceps_long]
-  # arm26 WrapCylinder 'TRI' on r_humerus, r 16 mm, length 50 mm, quadrant all; margin-compensated: the influence band ends on arm26's surface
+  # arm26 WrapCylinder 'TRI' on r_humerus, r 16 mm, length 50 mm, quadrant all; a surface wrap: the line lies on arm26's surface
   - name: elbow_cylinder
     shape: capsule
     effect: repel
     bone: humerus
     centre: [-0.014745, -0.1631, -0.2989]
-    radius: 0.012
+    radius: 0.016
     half_length: 0.057
     rpy: [1.42895, -0.154331, 0.0156026]
     strength: 30000
     influence: 0.004
+    wrap: surface
     muscles: [triceps_long, triceps_lateral, brachialis]
   # MyoArm sphere Deltoid2_ellipsoid_DELT2 (scapula_r), r 29.7 mm, centred on the humeral head.
   # MyoArm wraps DELT2 over it; here it holds all three deltoid lines off the head
