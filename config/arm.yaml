@@ -285,34 +285,60 @@ muscles:
       - {tendon: true, stiffness: 9.2}   # 5-6
       - {tendon: true, stiffness: 9.2}   # 6-7
       - {tendon: true, stiffness: 9.2}   # 7-8
-  # brachioradialis: MyoArm BRD; 8 nodes, 0.333 m as authored.
-  # EA 7.2 N belly / 1400 N tendon = about 150 / 3e+04 N/m per segment
-  # (mean belly segment 48 mm, tendon segment 47 mm);
-  # damping about 15 % of critical for one segment and one node
+  # brachioradialis: MyoArm BRD; 20 nodes (11 dynamic), 0.331 m as authored = MuJoCo's path at
+  # rest. MyoArm's sites (P1 humerus, P2 and P3 radius) are nodes bound to their bones
+  # (dynamic: false), as MuJoCo's are; bound nodes on the chords between two sites on one bone
+  # (15 mm apart: they give the mesh frames, and a chord on one bone is exact); the elbow
+  # span's dynamic nodes lie on the taut path over elbow_brachioradialis at rest, on the side
+  # of MuJoCo's side site (doc/arm_scene.md, "Against MyoArm"). EA 7.2 N belly / 1400 N tendon
   - name: brachioradialis
     belly: {stiffness: 7.2, damping: 0.02}
     tendon: {stiffness: 1400.0, damping: 0.2}
     node_mass: 0.01
     pretension: 1.0
-    mesh: {profile: fusiform, belly_radius: 0.01, tendon_radius: 0.003, rings: 64, sides: 32}
+    mesh: {profile: fusiform, belly_radius: 0.01, tendon_radius: 0.003, rings: 64, sides: 32, elongation: belly}
     range: {shortening: 0.3, lengthening: 0.3}
     nodes:
-      - {position: [-0.02735, -0.17223, -0.20663], bone: humerus, dynamic: false}   # 0: BRD-P1 (lateral supracondylar ridge)
-      - {position: [-0.01107, -0.18314, -0.25997], bone: humerus, dynamic: true}   # 1: belly
-      - {position: [0.00017, -0.19068, -0.29688], bones: {humerus: 0.6, radius: 0.4}, dynamic: true}   # 2: ElbowBICBRD wrap (tangent point 1 at rest)
-      - {position: [-0.00275, -0.19792, -0.32484], bones: {humerus: 0.4, radius: 0.6}, dynamic: true}   # 3: ElbowBICBRD wrap (tangent point 2 at rest)
-      - {position: [-0.01004, -0.21228, -0.37933], bone: radius, dynamic: true}   # 4: belly
-      - {position: [-0.01655, -0.22656, -0.43393], bone: radius, dynamic: true}   # 5: BRD-P2
-      - {position: [-0.00978, -0.23436, -0.47967], bone: radius, dynamic: true}   # 6: distal tendon
-      - {position: [-0.00301, -0.24216, -0.52542], bone: radius, dynamic: false}   # 7: BRD-P3 (radial styloid)
+      - {position: [-0.027345, -0.17223, -0.20663], bone: humerus, dynamic: false}   # 0: BRD-P1
+      - {position: [-0.022135, -0.176557, -0.227159], bones: {humerus: 0.9089, radius: 0.0911}, dynamic: true}   # 1: wraps elbow_brachioradialis
+      - {position: [-0.016924, -0.180885, -0.247688], bones: {humerus: 0.8177, radius: 0.1823}, dynamic: true}   # 2: wraps elbow_brachioradialis
+      - {position: [-0.009817, -0.18679, -0.275696], bones: {humerus: 0.6934, radius: 0.3066}, dynamic: true}   # 3: wraps elbow_brachioradialis
+      - {position: [-0.007919, -0.188367, -0.283175], bones: {humerus: 0.6602, radius: 0.3398}, dynamic: true}   # 4: wraps elbow_brachioradialis
+      - {position: [-0.006021, -0.189944, -0.290653], bones: {humerus: 0.627, radius: 0.373}, dynamic: true}   # 5: wraps elbow_brachioradialis
+      - {position: [-0.004162, -0.191527, -0.29814], bones: {humerus: 0.5938, radius: 0.4062}, dynamic: true}   # 6: wraps elbow_brachioradialis
+      - {position: [-0.004407, -0.193423, -0.305755], bones: {humerus: 0.5605, radius: 0.4395}, dynamic: true}   # 7: wraps elbow_brachioradialis
+      - {position: [-0.005136, -0.195386, -0.313347], bones: {humerus: 0.5273, radius: 0.4727}, dynamic: true}   # 8: wraps elbow_brachioradialis
+      - {position: [-0.005864, -0.197349, -0.320938], bones: {humerus: 0.4941, radius: 0.5059}, dynamic: true}   # 9: wraps elbow_brachioradialis
+      - {position: [-0.009942, -0.208397, -0.363661], bones: {humerus: 0.3073, radius: 0.6927}, dynamic: true}   # 10: wraps elbow_brachioradialis
+      - {position: [-0.013258, -0.21748, -0.398796], bones: {humerus: 0.1536, radius: 0.8464}, dynamic: true}   # 11: wraps elbow_brachioradialis
+      - {position: [-0.016548, -0.226562, -0.433934], bone: radius, dynamic: false}   # 12: BRD-P2
+      - {position: [-0.014615, -0.22879, -0.447003], bone: radius, dynamic: false}   # 13: on the chord
+      - {position: [-0.012681, -0.231019, -0.460071], bone: radius, dynamic: false}   # 14: on the chord
+      - {position: [-0.010747, -0.233247, -0.47314], bone: radius, dynamic: false}   # 15: on the chord
+      - {position: [-0.008813, -0.235475, -0.486209], bone: radius, dynamic: false}   # 16: on the chord
+      - {position: [-0.006879, -0.237703, -0.499278], bone: radius, dynamic: false}   # 17: on the chord
+      - {position: [-0.004945, -0.239931, -0.512346], bone: radius, dynamic: false}   # 18: on the chord
+      - {position: [-0.003011, -0.24216, -0.525415], bone: radius, dynamic: false}   # 19: BRD-P3
     segments:   # stiffness and damping from belly / tendon
       - {tendon: false}   # 0-1
       - {tendon: false}   # 1-2
       - {tendon: false}   # 2-3
       - {tendon: false}   # 3-4
       - {tendon: false}   # 4-5
-      - {tendon: true}   # 5-6
-      - {tendon: true}   # 6-7
+      - {tendon: false}   # 5-6
+      - {tendon: false}   # 6-7
+      - {tendon: false}   # 7-8
+      - {tendon: false}   # 8-9
+      - {tendon: false}   # 9-10
+      - {tendon: false}   # 10-11
+      - {tendon: false}   # 11-12
+      - {tendon: true}   # 12-13
+      - {tendon: true}   # 13-14
+      - {tendon: true}   # 14-15
+      - {tendon: true}   # 15-16
+      - {tendon: true}   # 16-17
+      - {tendon: true}   # 17-18
+      - {tendon: true}   # 18-19
   # deltoid_anterior: MyoArm DELT1; 7 nodes, 0.209 m as authored.
   # EA 7.6 N belly / 600 N tendon = about 200 / 3e+04 N/m per segment
   # (mean belly segment 38 mm, tendon segment 20 mm);
@@ -402,34 +428,47 @@ muscles:
       - {tendon: false}   # 3-4
       - {tendon: false}   # 4-5
       - {tendon: false}   # 5-6 (belly: see above)
-  # pectoralis_major: MyoArm PECM2; 8 nodes, 0.164 m as authored.
-  # EA 5.1 N belly / 560 N tendon = about 200 / 3e+04 N/m per segment
-  # (mean belly segment 25 mm, tendon segment 19 mm);
-  # damping about 15 % of critical for one segment and one node
+  # pectoralis_major: MyoArm PECM2 (its sternocostal part stands for the whole muscle); 13 nodes
+  # (5 dynamic), 0.164 m as authored = MuJoCo's path at rest. MyoArm's sites (P4, P3 thorax; P2,
+  # P1 humerus) are nodes bound to their bones (dynamic: false), bound nodes on the chord P4-P3,
+  # five dynamic nodes across the shoulder. MuJoCo wraps none of its three geoms over the
+  # compared sweeps, so no field acts on it (the two designed attractive fields are gone: they
+  # pulled the line off MuJoCo's chord). Tendon radius 3 mm: the insertion segment P2-P1 (9 mm)
+  # bends up to 154 deg in external rotation, and a 5 mm tendon turned inside out there
   - name: pectoralis_major
     belly: {stiffness: 5.1, damping: 0.01}
     tendon: {stiffness: 560.0, damping: 0.1}
     node_mass: 0.01
     pretension: 1.0
-    mesh: {profile: fusiform, belly_radius: 0.018, tendon_radius: 0.005, rings: 64, sides: 32}
+    mesh: {profile: fusiform, belly_radius: 0.018, tendon_radius: 0.003, rings: 64, sides: 32, elongation: belly}
     range: {shortening: 0.3, lengthening: 0.4}
     nodes:
-      - {position: [0.02569, -0.02275, -0.04498], bone: thorax, dynamic: false}   # 0: PECM2-P4 (sternum)
-      - {position: [0.02676, -0.04753, -0.04306], bone: thorax, dynamic: true}   # 1: on the chest
-      - {position: [0.02784, -0.07231, -0.04114], bone: thorax, dynamic: true}   # 2: on the chest
-      - {position: [0.02891, -0.09708, -0.03922], bone: thorax, dynamic: true}   # 3: PECM2-P3 (chest wall)
-      - {position: [0.02028, -0.1216, -0.04176], bones: {thorax: 0.7, humerus: 0.3}, dynamic: true}   # 4: anterior axillary fold
-      - {position: [0.01165, -0.14611, -0.04429], bones: {thorax: 0.4, humerus: 0.6}, dynamic: true}   # 5: anterior axillary fold
-      - {position: [0.00302, -0.17062, -0.04683], bone: humerus, dynamic: true}   # 6: PECM2-P2
-      - {position: [-0.00481, -0.17785, -0.04989], bone: humerus, dynamic: false}   # 7: PECM2-P1 (crest of the greater tubercle)
+      - {position: [0.02569, -0.022745, -0.04498], bone: thorax, dynamic: false}   # 0: PECM2-P4
+      - {position: [0.026334, -0.037613, -0.043828], bone: thorax, dynamic: false}   # 1: on the chord
+      - {position: [0.026978, -0.052481, -0.042676], bone: thorax, dynamic: false}   # 2: on the chord
+      - {position: [0.027622, -0.067349, -0.041524], bone: thorax, dynamic: false}   # 3: on the chord
+      - {position: [0.028266, -0.082217, -0.040372], bone: thorax, dynamic: false}   # 4: on the chord
+      - {position: [0.02891, -0.097085, -0.03922], bone: thorax, dynamic: false}   # 5: PECM2-P3
+      - {position: [0.024595, -0.109341, -0.040489], bones: {thorax: 0.8333, humerus: 0.1667}, dynamic: true}   # 6: joint crossing
+      - {position: [0.02028, -0.121598, -0.041757], bones: {thorax: 0.6667, humerus: 0.3333}, dynamic: true}   # 7: joint crossing
+      - {position: [0.015965, -0.133854, -0.043026], bones: {thorax: 0.5, humerus: 0.5}, dynamic: true}   # 8: joint crossing
+      - {position: [0.011649, -0.146111, -0.044295], bones: {thorax: 0.3333, humerus: 0.6667}, dynamic: true}   # 9: joint crossing
+      - {position: [0.007334, -0.158367, -0.045563], bones: {thorax: 0.1667, humerus: 0.8333}, dynamic: true}   # 10: joint crossing
+      - {position: [0.003019, -0.170624, -0.046832], bone: humerus, dynamic: false}   # 11: PECM2-P2
+      - {position: [-0.004805, -0.17785, -0.04989], bone: humerus, dynamic: false}   # 12: PECM2-P1
     segments:   # stiffness and damping from belly / tendon
       - {tendon: false}   # 0-1
       - {tendon: false}   # 1-2
       - {tendon: false}   # 2-3
       - {tendon: false}   # 3-4
       - {tendon: false}   # 4-5
-      - {tendon: true}   # 5-6
-      - {tendon: true}   # 6-7
+      - {tendon: false}   # 5-6
+      - {tendon: false}   # 6-7
+      - {tendon: false}   # 7-8
+      - {tendon: false}   # 8-9
+      - {tendon: false}   # 9-10
+      - {tendon: false}   # 10-11
+      - {tendon: true}   # 11-12
 
 fields:
   # arm26 WrapCylinder 'TRIlongglen' on base, r 3 mm, length 30 mm, quadrant x; margin-compensated: the influence band ends on arm26's surface
@@ -501,45 +540,20 @@ fields:
     strength: 1.0e+4
     influence: 0.004
     muscles: [deltoid_posterior]
-  # MyoArm cylinder ElbowBICBRD_ellipsoid_wrap (humerus_r), r 15 mm; BRD wraps it. MuJoCo wraps an
-  # infinite cylinder: a capsule of half-length 60 mm (MyoArm: 100 mm) covers the BRD path
+  # MyoArm cylinder ElbowBICBRD_ellipsoid_wrap (humerus_r), r 15 mm, half-length 100 mm; BRD wraps
+  # it. Margin-compensated: the influence band ends on MyoArm's surface; the capsule reaches two
+  # radii past the cylinder's ends (MuJoCo wraps the infinite cylinder)
   - name: elbow_brachioradialis
     shape: capsule
     effect: repel
     bone: humerus
-    centre: [-0.01565, -0.224, -0.296]
-    radius: 0.015
-    half_length: 0.06
-    rpy: [1.44338, -0.01288, 0.14031]
-    strength: 1.0e+4
+    centre: [-0.015645, -0.224, -0.296]
+    radius: 0.011
+    half_length: 0.13
+    rpy: [1.44338, -0.012881, 0.140313]
+    strength: 30000
     influence: 0.004
     muscles: [brachioradialis]
-  # designed (paper fig. 1): a slender ellipsoid along the sternal half of the line, bound to the
-  # thorax; the line runs inside it at rest and is pulled back when it would leave it (it keeps
-  # the line on the chest wall instead of cutting the chord into the chest)
-  - name: pectoral_chest
-    shape: ellipsoid
-    effect: attract
-    bone: thorax
-    centre: [0.0273, -0.05992, -0.0421]
-    radii: [0.008, 0.008, 0.06232]
-    rpy: [1.49354, 0.0, 0.04329]
-    strength: 1.0e+4
-    influence: 0.005
-    muscles: [pectoralis_major]
-  # designed (paper fig. 1): a second slender ellipsoid, from the chest via point PECM2-P3 toward
-  # the humerus (the anterior axillary fold), bound to the thorax: it keeps the lateral half of
-  # the line on its way to the humerus when the arm moves
-  - name: pectoral_fold
-    shape: ellipsoid
-    effect: attract
-    bone: thorax
-    centre: [0.02028, -0.1216, -0.04176]
-    radii: [0.008, 0.008, 0.03611]
-    rpy: [1.66812, 0.0, -0.33852]
-    strength: 1.0e+4
-    influence: 0.005
-    muscles: [pectoralis_major]
 
 solver:
   mode: quasi_static

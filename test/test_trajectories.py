@@ -34,9 +34,6 @@ SNAP = 2e-3
 #: step measured (mm) and where. They are asserted to still snap, so that this list
 #: can only shrink when the scene is fixed, never hide a new one.
 KNOWN_SNAPS = {
-    ("pectoralis_major", "shoulder_abduction"): "28.7 mm at 176.9 deg",
-    ("pectoralis_major", "shoulder_flexion"): "19.0 mm at 155.2 deg",
-    ("pectoralis_major", "shoulder_rotation"): "10.3 mm at 13.0 deg",
     ("triceps_long", "shoulder_flexion"): "9.8 mm at 156.7 deg",
 }
 
