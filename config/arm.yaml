@@ -339,35 +339,57 @@ muscles:
       - {tendon: true}   # 16-17
       - {tendon: true}   # 17-18
       - {tendon: true}   # 18-19
-  # deltoid_anterior: MyoArm DELT1; 7 nodes, 0.209 m as authored.
-  # EA 7.6 N belly / 600 N tendon = about 200 / 3e+04 N/m per segment
-  # (mean belly segment 38 mm, tendon segment 20 mm);
-  # damping about 15 % of critical for one segment and one node.
-  # Its scapular via point is held by a soft anchor (30 N/m, not 3000): at full elevation the
-  # humerus carries the insertion above the acromion and a stiff via point folded the line back
-  # on itself (bends up to 145 deg, mesh volume -12 %); a soft one yields to the line's tension
+  # deltoid_anterior: MyoArm DELT1; 17 nodes (7 dynamic), 0.209 m as authored = MuJoCo's path at
+  # rest. MyoArm's sites (P4 clavicle, P3 scapula: the via point in front of the humeral head;
+  # P2, P1 humerus) are nodes bound to their bones (dynamic: false), bound nodes on the chords
+  # P4-P3 (the girdle does not move) and P2-P1, seven dynamic nodes across the shoulder. MuJoCo
+  # wraps it over no geom over the compared sweeps, so no field acts on it. The origin span P4-P3
+  # and the first segment past P3 are drawn as tendon (that one with the belly's EA: it is in a
+  # span with dynamic nodes): the line bends at P3 by 85 deg at rest and up to 130 deg, and a
+  # belly radius there turned the mesh inside out (doc/arm_scene.md, "Against MyoArm").
+  # EA 7.6 N belly / 600 N tendon
   - name: deltoid_anterior
     belly: {stiffness: 7.6, damping: 0.02}
     tendon: {stiffness: 600.0, damping: 0.1}
     node_mass: 0.01
     pretension: 1.0
-    mesh: {profile: fusiform, belly_radius: 0.013, tendon_radius: 0.004, rings: 64, sides: 32}
+    mesh: {profile: fusiform, belly_radius: 0.013, tendon_radius: 0.004, rings: 64, sides: 32, elongation: belly}
     range: {shortening: 0.3, lengthening: 0.3}
     nodes:
-      - {position: [-0.00767, -0.10571, 0.01799], bone: clavicle, dynamic: false}   # 0: DELT1-P4 (lateral third of the clavicle)
-      - {position: [0.0139, -0.13585, 0.00648], bone: clavicle, dynamic: true}   # 1: belly
-      - {position: [0.03547, -0.16599, -0.00502], bone: scapula, dynamic: true, anchor: 30.0}   # 2: DELT1-P3 (via point in front of the humeral head); a soft via point (see doc/arm_scene.md)
-      - {position: [0.02321, -0.16595, -0.04011], bones: {scapula: 0.5, humerus: 0.5}, dynamic: true}   # 3: shoulder crossing
-      - {position: [0.01095, -0.16592, -0.07521], bones: {scapula: 0.2, humerus: 0.8}, dynamic: true}   # 4: belly
-      - {position: [-0.00132, -0.16588, -0.1103], bone: humerus, dynamic: true, anchor: 3000.0}   # 5: DELT1-P2
-      - {position: [-0.00859, -0.17585, -0.12583], bone: humerus, dynamic: false}   # 6: DELT1-P1 (deltoid tuberosity)
+      - {position: [-0.007665, -0.10571, 0.01799], bone: clavicle, dynamic: false}   # 0: DELT1-P4
+      - {position: [-0.000475, -0.115757, 0.014155], bone: clavicle, dynamic: false}   # 1: on the chord
+      - {position: [0.006715, -0.125803, 0.01032], bone: clavicle, dynamic: false}   # 2: on the chord
+      - {position: [0.013905, -0.13585, 0.006485], bone: clavicle, dynamic: false}   # 3: on the chord
+      - {position: [0.021095, -0.145897, 0.00265], bone: clavicle, dynamic: false}   # 4: on the chord
+      - {position: [0.028285, -0.155943, -0.001185], bone: clavicle, dynamic: false}   # 5: on the chord
+      - {position: [0.035475, -0.16599, -0.00502], bone: scapula, dynamic: false}   # 6: DELT1-P3
+      - {position: [0.030876, -0.165976, -0.01818], bones: {scapula: 0.875, humerus: 0.125}, dynamic: true}   # 7: joint crossing
+      - {position: [0.026277, -0.165962, -0.03134], bones: {scapula: 0.75, humerus: 0.25}, dynamic: true}   # 8: joint crossing
+      - {position: [0.021679, -0.165949, -0.0445], bones: {scapula: 0.625, humerus: 0.375}, dynamic: true}   # 9: joint crossing
+      - {position: [0.01708, -0.165935, -0.05766], bones: {scapula: 0.5, humerus: 0.5}, dynamic: true}   # 10: joint crossing
+      - {position: [0.012481, -0.165921, -0.07082], bones: {scapula: 0.375, humerus: 0.625}, dynamic: true}   # 11: joint crossing
+      - {position: [0.007882, -0.165907, -0.08398], bones: {scapula: 0.25, humerus: 0.75}, dynamic: true}   # 12: joint crossing
+      - {position: [0.003284, -0.165894, -0.09714], bones: {scapula: 0.125, humerus: 0.875}, dynamic: true}   # 13: joint crossing
+      - {position: [-0.001315, -0.16588, -0.1103], bone: humerus, dynamic: false}   # 14: DELT1-P2
+      - {position: [-0.00495, -0.170865, -0.118065], bone: humerus, dynamic: false}   # 15: on the chord
+      - {position: [-0.008585, -0.17585, -0.12583], bone: humerus, dynamic: false}   # 16: DELT1-P1
     segments:   # stiffness and damping from belly / tendon
-      - {tendon: false}   # 0-1
-      - {tendon: false}   # 1-2
-      - {tendon: false}   # 2-3
-      - {tendon: false}   # 3-4
-      - {tendon: false}   # 4-5
+      - {tendon: true}   # 0-1
+      - {tendon: true}   # 1-2
+      - {tendon: true}   # 2-3
+      - {tendon: true}   # 3-4
+      - {tendon: true}   # 4-5
       - {tendon: true}   # 5-6
+      - {tendon: true, stiffness: 7.6}   # 6-7
+      - {tendon: false}   # 7-8
+      - {tendon: false}   # 8-9
+      - {tendon: false}   # 9-10
+      - {tendon: false}   # 10-11
+      - {tendon: false}   # 11-12
+      - {tendon: false}   # 12-13
+      - {tendon: false}   # 13-14
+      - {tendon: true}   # 14-15
+      - {tendon: true}   # 15-16
   # deltoid_middle: MyoArm DELT2; 7 nodes, 0.208 m as authored.
   # EA 6.9 N belly / 1000 N tendon = about 200 / 3e+04 N/m per segment
   # (mean segment 35 mm; no segment is marked tendon);
@@ -518,7 +540,7 @@ fields:
     influence: 0.004
     muscles: [triceps_long, triceps_lateral, brachialis]
   # MyoArm sphere Deltoid2_ellipsoid_DELT2 (scapula_r), r 29.7 mm, centred on the humeral head.
-  # MyoArm wraps DELT2 over it; here it holds all three deltoid lines off the head
+  # MyoArm wraps DELT2 over it; here it holds the middle and posterior deltoid lines off the head
   - name: humeral_head_deltoid
     shape: ellipsoid
     effect: repel
@@ -528,7 +550,7 @@ fields:
     rpy: [0.0, 0.0, 0.0]
     strength: 1.0e+4
     influence: 0.004
-    muscles: [deltoid_anterior, deltoid_middle, deltoid_posterior]
+    muscles: [deltoid_middle, deltoid_posterior]
   # MyoArm sphere Delt3_torus (scapula_r), r 40 mm: keeps DELT3 off the back of the scapula
   - name: scapula_deltoid_posterior
     shape: ellipsoid
