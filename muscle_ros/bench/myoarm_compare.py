@@ -281,7 +281,20 @@ def load_model(path: str | None, tendons):
     """(full MjModel, MjModel holding only ``tendons``, source label). The default is
     myo-sim's composed ``myotorso_arm_r``; ``path`` an MJCF file."""
     mujoco = _mujoco()
-    with warnings.catch_warnings():              # myo-sim warns about an empty prefix
+    # myo-sim's composition makes MuJoCo warn about an empty prefix; MuJoCo's default
+    # handler prints it and appends it to MUJOCO_LOG.TXT in the working directory. That
+    # one is dropped, any other goes to stderr
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda message: None if "empty prefix" in message else
+                                print(f"MuJoCo: {message}", file=sys.stderr))
+    try:
+        return _load_model(mujoco, path, tendons)
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
+def _load_model(mujoco, path, tendons):
+    with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if path is None:
             try:
