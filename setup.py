@@ -30,9 +30,12 @@ setup(
     # bvhio (no rosdep key) only for the BVH commands: an extra, so the node's entry
     # points never require it.
     # "peers": optional packages that only the comparison scripts import (the OpenSim
-    # importer is compared against OpenSim itself by muscle_ros/bench/osim_compare.py);
-    # nothing else needs them, and there is no rosdep key for them.
-    extras_require={"test": ["pytest"], "mocap": ["bvhio==1.5.4"], "peers": ["opensim==4.6"]},
+    # importer is compared against OpenSim itself by muscle_ros/bench/osim_compare.py, the
+    # bundled scene's MyoArm muscles against MuJoCo's MyoArm by
+    # muscle_ros/bench/myoarm_compare.py); nothing else needs them, and there is no rosdep
+    # key for them.
+    extras_require={"test": ["pytest"], "mocap": ["bvhio==1.5.4"],
+                    "peers": ["opensim==4.6", "mujoco==3.17.0", "myo-sim==0.2.4"]},
     zip_safe=True,
     maintainer="muscle_ros maintainers",
     maintainer_email="maintainers@muscle-ros.org",

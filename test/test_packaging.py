@@ -232,7 +232,9 @@ def test_the_key_list_rejects_what_rosdep_does_not_know():
 def optional_peers(args) -> set[str]:
     """Import names of setup.py's ``peers`` extra: packages only comparison scripts import
     (inside ``try: ... except ImportError``), never dependencies, so not in package.xml."""
-    return {re.split(r" |<|=|>|!|\[", d)[0] for d in args["extras_require"].get("peers", [])}
+    # a distribution's import name: "myo-sim" installs myo_sim
+    return {re.split(r" |<|=|>|!|\[", d)[0].replace("-", "_")
+            for d in args["extras_require"].get("peers", [])}
 
 
 def test_every_import_of_the_package_and_its_launch_file_is_declared_to_run():
