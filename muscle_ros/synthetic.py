@@ -106,7 +106,8 @@ def mesh_scene_yaml(n_muscles: int = 10, rings: int = 64, sides: int = 32,
 
 def obstacle_scene_yaml(shape: str, centre, radii, nodes, *, strength: float = 1e6,
                         influence: float = 2e-5, tolerance: float | None = None,
-                        max_iterations: int | None = None, joint: str = "sweep") -> str:
+                        max_iterations: int | None = None, joint: str = "sweep",
+                        wrap: str = "band") -> str:
     """YAML text of a one-muscle scene ``wrap`` round one repulsive obstacle.
 
     Bones ``base`` (root: the obstacle, every node but the last) and ``end``, turned by
@@ -114,8 +115,9 @@ def obstacle_scene_yaml(shape: str, centre, radii, nodes, *, strength: float = 1
     node. ``nodes`` (n, 3) m are the authored node positions (n >= 3; the inner ones
     dynamic). shape : ``sphere`` or ``ellipsoid`` (an ellipsoid field of ``radii`` (3,)
     m) or ``cylinder`` (a capsule of radius ``radii[0]`` and half length ``radii[2]``).
-    strength (N/m), influence (m): the field; tolerance, max_iterations: solver settings
-    written into the scene (None: the defaults).
+    strength (N/m), influence (m), wrap (``band`` or ``surface``): the field;
+    tolerance, max_iterations: solver settings written into the scene (None: the
+    defaults).
     """
     x = np.asarray(nodes, dtype=np.float64)
     if x.ndim != 2 or x.shape[1] != 3 or len(x) < 3:
@@ -136,7 +138,8 @@ def obstacle_scene_yaml(shape: str, centre, radii, nodes, *, strength: float = 1
         lines += ["    shape: ellipsoid", f"    radii: {yaml_vector(radii)}"]
     else:
         raise ValueError(f"unknown shape '{shape}' (expected sphere, cylinder or ellipsoid)")
-    lines += [f"    strength: {yaml_float(strength)}", f"    influence: {yaml_float(influence)}"]
+    lines += [f"    strength: {yaml_float(strength)}", f"    influence: {yaml_float(influence)}",
+              f"    wrap: {wrap}"]
     solver = []
     if tolerance is not None:
         solver.append(f"  tolerance: {yaml_float(tolerance)}")

@@ -141,8 +141,14 @@ def test_replay_offers_the_recorded_qos(tmp_path, probe):
     proc = replay(probe, tmp_path / "bag")
     try:
         assert wait_for(lambda: len(rec) > 0, timeout=RUN_TIMEOUT)
-        (info,) = probe.node.get_publishers_info_by_topic("/joint_states")
-        assert info.node_name == "muscle_replay"
+
+        def publishers():
+            return probe.node.get_publishers_info_by_topic("/joint_states")
+        # the publisher's node name arrives with the graph's discovery, which can come
+        # after its first message on a loaded machine (until then: _NODE_NAME_UNKNOWN_)
+        assert wait_for(lambda: [i.node_name for i in publishers()] == ["muscle_replay"],
+                        timeout=RUN_TIMEOUT), [i.node_name for i in publishers()]
+        (info,) = publishers()
         assert info.qos_profile.reliability.name == "RELIABLE"
         assert info.qos_profile.durability.name == "VOLATILE"
     finally:

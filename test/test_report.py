@@ -70,6 +70,14 @@ def test_json_has_every_section_with_finite_numbers(report):
     assert any(math.isclose(r["influence_m"], g["default_influence_m"]) for r in g["influence"])
     for r in g["nodes"] + g["tolerance"] + g["influence"]:
         assert r["median_update_us"] > 0 and r["worst_abs_error_pct"] >= 0
+    # both wraps over the same margins; at the thickest the band's line rides farther
+    # out (its error grows with the margin), the surface wrap's does not
+    for shape in {r["shape"] for r in g["influence"]}:
+        by = {w: sorted((r["influence_m"], r["worst_abs_error_pct"]) for r in g["influence"]
+                        if r["shape"] == shape and r["wrap"] == w) for w in ("band", "surface")}
+        assert [h for h, _ in by["band"]] == [h for h, _ in by["surface"]]
+        assert by["surface"][-1][1] < by["band"][-1][1]
+        assert by["band"][-1][1] > by["band"][0][1]
     assert 1.0 in [r["lod"] for r in f["lod"]]
     assert f["rules"]["default"] in [r["rule"] for r in f["rules"]["rules"]]
     assert any(math.isclose(r["time_step"], f["time_step"]["default_time_step"])

@@ -34,7 +34,9 @@ SNAP = 2e-3
 #: step measured (mm) and where. They are asserted to still snap, so that this list
 #: can only shrink when the scene is fixed, never hide a new one.
 KNOWN_SNAPS = {
-    ("triceps_long", "shoulder_flexion"): "9.8 mm at 156.7 deg",
+    # its string passes either side of the 3 mm glenoid capsule, from one step to the
+    # next, near 146-149, 165 and 176-180 deg
+    ("triceps_long", "shoulder_flexion"): "7.6 mm at 179.5 deg",
 }
 
 

@@ -474,7 +474,7 @@ def _initial_nodes(case: WrapCase, n_nodes: int, influence: float) -> np.ndarray
 def wrap_scene_yaml(shape: str, n_nodes: int, *, strength: float = 1e6,
                     influence: float = 2e-5, tolerance: float | None = None,
                     max_iterations: int | None = None, case: WrapCase | None = None,
-                    tilt: float = 0.0) -> str:
+                    tilt: float = 0.0, wrap: str = "band") -> str:
     """YAML text of a one-muscle scene ``wrap`` around one repulsive obstacle.
 
     Bones: ``base`` (root, holds the obstacle, the origin node and the inner nodes'
@@ -491,6 +491,8 @@ def wrap_scene_yaml(shape: str, n_nodes: int, *, strength: float = 1e6,
     much longer than the path) or "ellipsoid". strength : field stiffness k (N/m);
     influence : field margin h (m): the line rests about h outside the surface (a
     length bias of about h * wrap / length), pressed in by (node force) / k.
+    wrap : ``band`` (the geometry is the band's inner edge) or ``surface`` (the
+    geometry is the surface the line lies on; the band is inside it).
     tolerance, max_iterations : solver settings written into the scene (None: defaults).
     tilt : m, lifts the inner nodes' start along z (out of the path's plane for the
     sphere and the ellipsoid) by up to this much.
@@ -505,7 +507,7 @@ def wrap_scene_yaml(shape: str, n_nodes: int, *, strength: float = 1e6,
         x[1:-1, 2] += tilt * np.sin(np.linspace(0, math.pi, n_nodes)[1:-1])
     return obstacle_scene_yaml(shape, case.centre, case.radii, x, strength=strength,
                                influence=influence, tolerance=tolerance,
-                               max_iterations=max_iterations, joint=case.joint)
+                               max_iterations=max_iterations, joint=case.joint, wrap=wrap)
 
 
 # ----------------------------------------------------------------------------
@@ -557,7 +559,7 @@ class Sweep:
 def run_sweep(shape: str, n_nodes: int, *, tolerance: float | None = None,
               max_iterations: int | None = None, wraps_deg=WRAPS_DEG,
               case: WrapCase | None = None, strength: float = 1e6,
-              influence: float = 2e-5) -> Sweep:
+              influence: float = 2e-5, wrap: str = "band") -> Sweep:
     """Build the wrap scene, update it through the sweep (in order, each update warm
     started from the last) and compare each relaxed length with the geodesic.
     ``tolerance`` / ``max_iterations``: solver settings (None: the scene defaults)."""
@@ -565,7 +567,7 @@ def run_sweep(shape: str, n_nodes: int, *, tolerance: float | None = None,
 
     case = case or wrap_case(shape)
     scene = Scene.from_yaml(wrap_scene_yaml(shape, n_nodes, strength=strength,
-                                            influence=influence, case=case))
+                                            influence=influence, case=case, wrap=wrap))
     if tolerance is not None:
         scene.set_options(tolerance=float(tolerance))
     if max_iterations is not None:

@@ -37,8 +37,11 @@ import numpy as np
 from .. import synthetic
 from ..model.options import Options
 
-#: wrap margins (field influence, m) swept at the accuracy bench's default node count
-INFLUENCES = (5e-6, 1e-5, 2e-5, 5e-5, 1e-4)
+#: wrap margins (field influence, m) swept at the accuracy bench's default node count,
+#: for both wraps (``band``, ``surface``) and up to 1 mm (from 2 mm the accuracy
+#: scenes' authored start, pushed 1.5 influences out of the obstacle, is no longer on
+#: the path: both wraps then miss by several per cent)
+INFLUENCES = (5e-6, 1e-5, 2e-5, 5e-5, 1e-4, 1e-3)
 DEFAULT_INFLUENCE = 2e-5
 #: dynamic-mode internal steps (s) compared with :data:`REFERENCE_TIME_STEP`
 TIME_STEPS = (1e-2, 5e-3, 2e-3, 1e-3, 5e-4)
@@ -102,12 +105,15 @@ def geodesic_figures(quick: bool, log) -> dict:
         res["tolerance"].append(row(s, {"tolerance": s.tolerance}, tolerance=s.tolerance,
                                     length_vs_reference=float(
             np.abs(s.length - r.length).max() / r.length.min())))
-    for shape in shapes:
-        for h in infl:
-            s = A.run_sweep(shape, A.DEFAULT_NODES, influence=h, case=cases[shape],
-                            wraps_deg=wraps)
-            res["influence"].append(row(s, {"influence": h}, influence_m=h))
-            log(f"  {shape} influence {h:.0e} m: worst error {100 * abs(s.worst_error):.4f} %")
+    for wrap in ("band", "surface"):
+        for shape in shapes:
+            for h in infl:
+                s = A.run_sweep(shape, A.DEFAULT_NODES, influence=h, case=cases[shape],
+                                wraps_deg=wraps, wrap=wrap)
+                res["influence"].append(row(s, {"influence": h, "wrap": wrap},
+                                            influence_m=h, wrap=wrap))
+                log(f"  {shape} {wrap} wrap, influence {h:.0e} m: worst error "
+                    f"{100 * abs(s.worst_error):.4f} %")
     return res
 
 
@@ -311,12 +317,15 @@ def _plots(fig_data: dict, out_dir: str) -> dict:
         fig, ax = plt.subplots(figsize=(6, 4))
         curves = []
         for s in shapes:
-            rows = [r for r in g[key] if r["shape"] == s]
-            vals = [r[param] for r in rows]
-            d = next((i for i, v in enumerate(vals) if math.isclose(v, default)), None)
-            curves.append((s, [r["median_update_us"] for r in rows],
-                           [r["worst_abs_error_pct"] for r in rows],
-                           [fmt.format(v) for v in vals], d))
+            for wrap in (("band", "surface") if key == "influence" else (None,)):
+                rows = [r for r in g[key] if r["shape"] == s and r.get("wrap") == wrap]
+                vals = [r[param] for r in rows]
+                d = next((i for i, v in enumerate(vals) if math.isclose(v, default)), None) \
+                    if wrap in (None, "band") else None
+                curves.append((s if wrap is None else f"{s}, {wrap} wrap",
+                               [r["median_update_us"] for r in rows],
+                               [r["worst_abs_error_pct"] for r in rows],
+                               [fmt.format(v) for v in vals], d))
         _pareto(ax, curves, "median update (us)", "worst |length error| vs geodesic (%)",
                 f"cost against error: {title}")
         ax.set_yscale("log")
@@ -463,9 +472,13 @@ def _markdown(f: dict, plots: dict) -> str:
                  [[r["shape"], f"{r['tolerance']:g}", f"{r['worst_abs_error_pct']:.4f}",
                    f"{r['length_vs_reference']:.1e}", f"{r['median_update_us']:.1f}"]
                   for r in g["tolerance"]])
-    md += _table(["shape", "influence m", "worst error %", "median update us"],
-                 [[r["shape"], f"{r['influence_m']:g}", f"{r['worst_abs_error_pct']:.4f}",
-                   f"{r['median_update_us']:.1f}"] for r in g["influence"]])
+    md += ["Wrap margin: `wrap: band` (the default) rests the line about one influence "
+           "outside the geometry; `wrap: surface` puts the band inside it, so the error "
+           "should not grow with the influence.", ""]
+    md += _table(["shape", "wrap", "influence m", "worst error %", "median update us"],
+                 [[r["shape"], r["wrap"], f"{r['influence_m']:g}",
+                   f"{r['worst_abs_error_pct']:.4f}", f"{r['median_update_us']:.1f}"]
+                  for r in g["influence"]])
     for name in ("geodesic_nodes.png", "geodesic_tolerance.png", "geodesic_influence.png"):
         md += [f"![{plots[name]}]({name})", ""]
 
