@@ -18,6 +18,7 @@ setup(
         ("share/" + package_name, ["package.xml", "LICENSE", "README.md"]),
         ("share/" + package_name + "/config",
          sorted(glob("config/*.yaml") + glob("config/*.xml") + glob("config/*.json"))),
+        ("share/" + package_name + "/config/maps", sorted(glob("config/maps/*.yaml"))),
         ("share/" + package_name + "/launch", sorted(glob("launch/*.py"))),
         ("share/" + package_name + "/rviz", sorted(glob("rviz/*.rviz"))),
     ],

@@ -394,7 +394,8 @@ muscles:
   # EA 6.9 N belly / 1000 N tendon = about 200 / 3e+04 N/m per segment
   # (mean segment 35 mm; no segment is marked tendon);
   # damping about 15 % of critical for one segment and one node.
-  # Its guide node over the greater tubercle: a soft anchor (30 N/m), as for deltoid_anterior
+  # Its guide node over the greater tubercle: a soft anchor (30 N/m; see doc/arm_scene.md,
+  # "The deltoids at full elevation")
   - name: deltoid_middle
     belly: {stiffness: 6.9, damping: 0.01}
     tendon: {stiffness: 1000.0, damping: 0.2}
@@ -421,7 +422,7 @@ muscles:
   # EA 5.2 N belly / 760 N tendon = about 200 / 3e+04 N/m per segment
   # (mean segment 26 mm; no segment is marked tendon);
   # damping about 15 % of critical for one segment and one node.
-  # DELT3-P2: a soft anchor (10 N/m), as for deltoid_anterior; with 3000 N/m the belly
+  # DELT3-P2: a soft anchor (10 N/m; doc/arm_scene.md); with 3000 N/m the belly
   # segments collapsed onto it (zero length, volume ratio -0.47 .. 5.66) when the arm is raised.
   # Its last segment is belly, not tendon: near full abduction origin and insertion come within
   # a third of the rest length, and a stiff 25 mm tendon left all of that shortening to the

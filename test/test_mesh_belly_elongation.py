@@ -51,7 +51,7 @@ def test_every_belly_segment_gets_one_elongation_and_tendons_keep_theirs():
     _, _, ref = compiled("segment")
     e = E_ONE_END.copy()
     e[0] = 1.2                                        # a stretched tendon keeps its own
-    pooled = mm.pool @ e + mm.pool_offset
+    pooled = mm.pool @ e
     e_b = pooled[1]
     assert 0.4 < e_b < 1.0                            # a mean of 1 and 0.4
     np.testing.assert_allclose(pooled, [1.2] + [e_b] * 5 + [1.0], rtol=1e-12)
@@ -118,7 +118,7 @@ def test_bundled_biceps_bulges_along_its_whole_belly():
     seg = scene.model.lines.segments_of(j)
     e_line = a.elongation[seg]
     assert np.ptp(e_line[~scene.model.lines.seg_tendon[seg]]) > 0.2   # one end takes it
-    pooled = (mm.pool @ a.elongation + mm.pool_offset)[seg]
+    pooled = (mm.pool @ a.elongation)[seg]
     belly = ~scene.model.lines.seg_tendon[seg]
     assert np.ptp(pooled[belly]) < 1e-12 and pooled[belly][0] < 0.95
     # the belly's vertices all thicken (its middle too, far from the elbow)
@@ -127,3 +127,21 @@ def test_bundled_biceps_bulges_along_its_whole_belly():
     assert mid.sum() > 100 and np.all(ve[mid] < 0.97)
     vol = M.volumes(mm, a.vertices)[j] / mm.rest_volume[j]
     assert 0.9 < vol < 1.1
+
+
+def test_a_pooled_muscle_after_another_pools_only_its_own_belly():
+    """Two muscles in one scene array (the second at node 8, after a boundary
+    pseudo-segment): the first keeps its segment elongations, the second pools."""
+    x = np.vstack([straight(8), straight(8) + [0.05, 0.0, 0.0]])
+    tendon = TENDON + [0] + TENDON                  # the pseudo-segment between them
+    lm = line_model([8, 8], tendon)
+    fm = compile_frames(lm, x, IDENTITY)
+    specs = [MeshSpec("fusiform", rings=40, sides=16),
+             MeshSpec("fusiform", rings=40, sides=16, elongation="belly")]
+    mm = M.compile_meshes(lm, x, fm.rest_frames, specs)
+    e = np.r_[E_ONE_END, 1.0, E_ONE_END]
+    pooled = mm.pool @ e
+    np.testing.assert_array_equal(pooled[:8], e[:8])          # the first muscle, and the gap
+    second = pooled[8:]
+    assert second[0] == e[8] and second[-1] == e[-1]          # its tendons keep theirs
+    assert np.ptp(second[1:-1]) < 1e-12 and 0.4 < second[1] < 1.0

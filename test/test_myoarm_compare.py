@@ -139,3 +139,9 @@ def test_the_comparison_runs_against_myoarm():
     lo, hi = elbow["mujoco_length_range_m"]["brachioradialis"]
     assert 0.05 < hi - lo < 0.15
     assert abs(abd["girdle_cost_length_m"]["deltoid_middle"]) > 1e-3
+    # what doc/arm_scene.md claims: with the girdle held at rest, the three rebuilt
+    # muscles follow MyoArm within 0.1 mm (length) and 0.5 mm (moment arm, 10 deg steps)
+    for s in (elbow, abd):
+        for m in ("brachioradialis", "deltoid_anterior", "pectoralis_major"):
+            assert abs(s["worst_length_error_girdle_frozen_m"][m]) < 1e-4, (m, s)
+            assert abs(s["worst_moment_arm_error_girdle_frozen_m"][m]) < 5e-4, (m, s)

@@ -34,3 +34,12 @@ def test_without_opensim_the_comparison_stops_with_a_message(monkeypatch):
     with pytest.raises(SystemExit, match=r"needs the OpenSim python package \(pip install "
                                          r"opensim==4.6\), an optional peer"):
         osim_compare.opensim_lengths("arm26.osim", "r_elbow_flex", np.zeros(2), ["BRA"])
+
+
+def test_worst_errors_leave_unconverged_updates_out():
+    """An unconverged line is the solver's, not the model's: it takes no part in a worst
+    length error, nor in a moment arm whose central difference touches it."""
+    unconverged = np.array([False, False, True, False, False])
+    assert osim_compare.converged_rows(unconverged).tolist() == [True, True, False, True, True]
+    assert osim_compare.converged_rows(unconverged, moment_arm=True).tolist() == \
+        [True, False, False, False, True]

@@ -35,11 +35,21 @@ import warnings
 import numpy as np
 
 from .machine import machine
-from .osim_compare import _worst, scene_lengths
+from .osim_compare import _worst, converged_rows, scene_lengths
 
-DEFAULT_MAP = os.path.join(os.path.dirname(__file__), "..", "..", "config", "maps",
-                           "myoarm.yaml")
-DEFAULT_SCENE = os.path.join(os.path.dirname(__file__), "..", "..", "config", "arm.yaml")
+#: the correspondence shipped with the package, found like the bundled scene (source
+#: tree, colcon or pip install)
+DEFAULT_MAP_NAME = "maps/myoarm.yaml"
+
+
+def default_map() -> str:
+    from ..io.bundled import bundled_scene_path
+    return bundled_scene_path(DEFAULT_MAP_NAME)
+
+
+def default_scene() -> str:
+    from ..io.bundled import bundled_scene_path
+    return bundled_scene_path()
 #: The myo-sim model holding the arm on the torso (PECM2's origin is on the thorax).
 MYO_SIM_MODEL = "myotorso_arm_r"
 
@@ -386,14 +396,16 @@ def interleaved_costs(model, qpos: np.ndarray, tendons, scene, joint: str,
     return out
 
 
-def compare(model_path: str | None = None, scene_path: str = DEFAULT_SCENE,
-            map_path: str = DEFAULT_MAP, sweeps=None, step_deg: float = 1.0,
+def compare(model_path: str | None = None, scene_path: str | None = None,
+            map_path: str | None = None, sweeps=None, step_deg: float = 1.0,
             rounds: int = 7) -> dict:
     """Every figure of the comparison as a mapping (lengths in m, angles in deg), keyed by
-    the scene's muscle names."""
+    the scene's muscle names (scene_path, map_path None: the bundled ones)."""
     from ..io.scene_file import load_scene_file
     from ..model.scene import Scene
 
+    scene_path = scene_path or default_scene()
+    map_path = map_path or default_map()
     cmap = read_map(map_path)
     if sweeps is not None:
         cmap["sweeps"] = list(sweeps)
@@ -425,20 +437,25 @@ def compare(model_path: str | None = None, scene_path: str = DEFAULT_SCENE,
         ref = mujoco_lengths(full, follow, tendons)
         ref_frozen = mujoco_lengths(full, frozen, tendons)
         ours, _, unconverged, nonfinite = scene_lengths(scene, joint, q, muscles)
-        ma = lambda L: -np.gradient(L, q, axis=0)              # noqa: E731
+        ok_l = converged_rows(unconverged)[:, None]
+        ok_m = converged_rows(unconverged, moment_arm=True)[:, None]
+
+        def ma(L):
+            return -np.gradient(L, q, axis=0)
+
+        def worst(err, ok):                # converged updates only (see osim_compare)
+            return dict(zip(muscles, _worst(np.where(ok, err, 0.0)).tolist()))
         report["sweeps"][joint] = {
             "range_deg": [lo, hi], "postures": len(q),
-            "worst_length_error_m": dict(zip(muscles, _worst(ours - ref).tolist())),
-            "worst_moment_arm_error_m": dict(zip(muscles, _worst(ma(ours) - ma(ref)).tolist())),
-            "worst_length_error_girdle_frozen_m":
-                dict(zip(muscles, _worst(ours - ref_frozen).tolist())),
-            "worst_moment_arm_error_girdle_frozen_m":
-                dict(zip(muscles, _worst(ma(ours) - ma(ref_frozen)).tolist())),
+            "worst_length_error_m": worst(ours - ref, ok_l),
+            "worst_moment_arm_error_m": worst(ma(ours) - ma(ref), ok_m),
+            "worst_length_error_girdle_frozen_m": worst(ours - ref_frozen, ok_l),
+            "worst_moment_arm_error_girdle_frozen_m": worst(ma(ours) - ma(ref_frozen), ok_m),
             "girdle_cost_length_m": dict(zip(muscles, _worst(ref_frozen - ref).tolist())),
             "mujoco_length_range_m": {m: [float(ref[:, i].min()), float(ref[:, i].max())]
                                       for i, m in enumerate(muscles)},
             "shoulder_residual_deg": float(np.degrees(residual)),
-            "unconverged_updates": unconverged, "nonfinite_updates": nonfinite,
+            "unconverged_updates": int(unconverged.sum()), "nonfinite_updates": nonfinite,
             "seconds_per_posture": interleaved_costs(reduced, follow, tendons, scene, joint,
                                                      q, rounds),
         }
@@ -482,9 +499,9 @@ def main(argv=None) -> int:
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("--model", default=None, metavar="PATH",
                    help=f"an MJCF file (default: myo-sim's {MYO_SIM_MODEL})")
-    p.add_argument("--scene", default=DEFAULT_SCENE, help="the scene YAML (default: the "
+    p.add_argument("--scene", default=None, help="the scene YAML (default: the "
                    "bundled arm scene)")
-    p.add_argument("--correspondence", default=DEFAULT_MAP, metavar="MAP.yaml",
+    p.add_argument("--correspondence", default=None, metavar="MAP.yaml",
                    help="scene muscle -> MuJoCo tendon and scene joint -> MuJoCo joints "
                         "(default: config/maps/myoarm.yaml)")
     p.add_argument("--step-deg", type=float, default=1.0)

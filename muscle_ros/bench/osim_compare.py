@@ -69,8 +69,8 @@ def opensim_lengths(model_path: str, coordinate: str, values: np.ndarray, muscle
 
 def scene_lengths(scene, coordinate: str, values: np.ndarray, muscles, approach: int = 60):
     """The scene's lengths (len(values), len(muscles)) m over one sweep, reached from rest
-    in ``approach`` steps; the seconds per update; the number of unconverged updates and of
-    non-finite values."""
+    in ``approach`` steps; the seconds per update; which updates did not converge
+    (len(values),) bool; the number of updates with a non-finite value."""
     rest = {coordinate: 0.0}
     scene.update(rest)
     for v in np.linspace(0.0, values[0], approach):
@@ -79,11 +79,12 @@ def scene_lengths(scene, coordinate: str, values: np.ndarray, muscles, approach:
         scene.update({coordinate: float(v)})
     scene.update({coordinate: float(values[0])})
     out = np.empty((len(values), len(muscles)))
-    unconverged = nonfinite = 0
+    unconverged = np.zeros(len(values), dtype=bool)
+    nonfinite = 0
     start = time.perf_counter()
     for i, v in enumerate(values):
         r = scene.update({coordinate: float(v)})
-        unconverged += not r.converged
+        unconverged[i] = not r.converged
         out[i] = [r[m].length for m in muscles]
         nonfinite += int(not np.isfinite(r.arrays.nodes).all())
     per = (time.perf_counter() - start) / len(values)
@@ -159,6 +160,16 @@ def _worst(err: np.ndarray) -> np.ndarray:
     return err[idx, np.arange(err.shape[1])]
 
 
+def converged_rows(unconverged: np.ndarray, moment_arm: bool = False) -> np.ndarray:
+    """(P,) bool: the samples a worst error may come from -- converged updates only (an
+    unconverged line is the solver's, not the model's), and for a moment arm (central
+    differences) also converged neighbours."""
+    ok = ~np.asarray(unconverged, dtype=bool)
+    if moment_arm:
+        ok = ok & np.r_[ok[1:], True] & np.r_[True, ok[:-1]]
+    return ok
+
+
 def read_correspondence(path: str) -> tuple[dict, dict]:
     """A correspondence file: (scene muscle -> OpenSim muscle, OpenSim coordinate -> scene
     joint). Raises ValueError naming the file and the key when it is not two mappings of
@@ -196,6 +207,10 @@ def compare(model_path: str, scene_path: str | None = None, sweeps=DEFAULT_SWEEP
         missing = sorted(set(pairs) - {m.name for m in spec.muscles})
         if missing:
             raise ValueError(f"{correspondence}: muscles {missing} are not in the scene")
+        unknown = sorted(set(joints.values()) - {j.name for j in spec.skeleton.joints})
+        if unknown:
+            raise ValueError(f"{correspondence}: coordinates: joints {unknown} are not in "
+                             "the scene")
         # only the compared muscles (and the fields acting on them), so that both sides
         # of the cost ratio compute the same paths
         scene = Scene(spec, muscles=list(pairs))
@@ -218,11 +233,15 @@ def compare(model_path: str, scene_path: str | None = None, sweeps=DEFAULT_SWEEP
         smooth = np.ones_like(ref, dtype=bool)        # postures whose central difference
         for i, j in zip(*np.nonzero(jumps)):          # does not straddle an OpenSim jump
             smooth[max(i - 1, 0):i + 3, j] = False
-        ma_err = np.where(smooth, ma_ours - ma_ref, 0.0)
+        ok_l = converged_rows(unconverged)[:, None]
+        ok_m = converged_rows(unconverged, moment_arm=True)[:, None]
+        ma_err = np.where(smooth & ok_m, ma_ours - ma_ref, 0.0)
         report["sweeps"][coordinate] = {
             "range_deg": [lo, hi], "postures": len(q),
-            "worst_length_error_m": dict(zip(muscles, _worst(ours - ref).tolist())),
-            "worst_moment_arm_error_m": dict(zip(muscles, _worst(ma_ours - ma_ref).tolist())),
+            "worst_length_error_m": dict(zip(muscles, _worst(
+                np.where(ok_l, ours - ref, 0.0)).tolist())),
+            "worst_moment_arm_error_m": dict(zip(muscles, _worst(
+                np.where(ok_m, ma_ours - ma_ref, 0.0)).tolist())),
             "worst_moment_arm_error_away_from_jumps_m": dict(zip(muscles,
                                                                  _worst(ma_err).tolist())),
             "opensim_jumps": {m: [[float(deg[i + 1]), float(ref[i + 1, j] - ref[i, j])]
@@ -230,7 +249,9 @@ def compare(model_path: str, scene_path: str | None = None, sweeps=DEFAULT_SWEEP
                               for j, m in enumerate(muscles)},
             "opensim_length_range_m": {m: [float(ref[:, i].min()), float(ref[:, i].max())]
                                        for i, m in enumerate(muscles)},
-            "unconverged_updates": unconverged, "nonfinite_updates": nonfinite,
+            "unconverged_updates": int(unconverged.sum()),
+            "unconverged_postures_deg": [float(d) for d in deg[unconverged]],
+            "nonfinite_updates": nonfinite,
             "seconds_per_posture": interleaved_costs(model_path, scene, coordinate, q,
                                                      osim_muscles, joint),
         }
@@ -256,7 +277,8 @@ def print_report(report: dict) -> None:
     for c, s in sweeps.items():
         t = s["seconds_per_posture"]
         print(f"{c} {s['range_deg'][0]:g}..{s['range_deg'][1]:g} deg: {s['postures']} "
-              f"postures, {s['unconverged_updates']} unconverged, {s['nonfinite_updates']} "
+              f"postures, {s['unconverged_updates']} unconverged (left out of the worst "
+              f"errors), {s['nonfinite_updates']} "
               f"non-finite; per posture: OpenSim {t['opensim'] * 1e6:.0f} us, scene "
               f"{t['scene'] * 1e6:.0f} us with meshes, {t['scene_lines_only'] * 1e6:.0f} us lines "
               f"only; ratio to OpenSim {t['scene_ratio']:.2f} with meshes, "

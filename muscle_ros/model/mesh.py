@@ -319,9 +319,9 @@ class MeshModel:
     tri_side : (T,) bool           side triangles: at rest their outward normal is within
                                    60 deg of their vertices' mean radial direction (what
                                    :func:`inverted_triangles` checks)
-    pool : sparse (N-1, N-1) or None;  pool_offset : (N-1,)
-                                   the segment elongations the spline takes, ``pool @ e +
-                                   pool_offset`` (None: ``e`` itself, no muscle pools)
+    pool : sparse (N-1, N-1) or None
+                                   the segment elongations the spline takes, ``pool @ e``
+                                   (None: ``e`` itself, no muscle pools)
     """
 
     muscle_names: list
@@ -351,7 +351,6 @@ class MeshModel:
     rest_volume: np.ndarray
     tri_side: np.ndarray | None = None
     pool: object = None
-    pool_offset: np.ndarray | None = None
 
     @property
     def n_vertices(self) -> int:
@@ -531,40 +530,41 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
                    param_muscle=cat(p_mus, (0,), np.intp), spline=ops,
                    spline_kind=spline, closed=np.array(closed, dtype=bool),
                    rest_volume=np.zeros(m_count))
-    pool, pool_offset = _belly_pool(mm, x, adr, num, tendon_all, meshes)
-    mm = replace(mm, rest_volume=volumes(mm, rest_v), pool=pool, pool_offset=pool_offset)
+    mm = replace(mm, rest_volume=volumes(mm, rest_v),
+                 pool=_belly_pool(mm, x, adr, num, tendon_all, meshes))
     return replace(mm, tri_side=_facing(mm, rest_v, x, fr) > 0.5)
 
 
 def _belly_pool(mm, x, adr, num, tendon, meshes):
-    """The map (sparse (N-1, N-1), offset (N-1,) zeros) from segment elongations to the
-    ones the meshes use: identity except on the belly segments of ``elongation: belly``
-    muscles, which get ``e_b = sum_belly w_i e_i`` with ``w_i`` the segment's share of
-    the belly's rest volume, ``pi mean(r^2) L0_i`` (r the radial lengths of the vertices
-    ``mm`` binds to the segment, L0 the relaxed rest segment lengths ``x`` gives); a
-    belly no vertex is bound to weighs its segments by length. None, None when no
-    muscle pools."""
+    """The map (sparse (N-1, N-1)) from segment elongations to the ones the meshes use:
+    identity except on the belly segments of ``elongation: belly`` muscles, which get
+    ``e_b = sum_belly w_i e_i`` with ``w_i`` the segment's share of the belly's rest
+    volume, ``pi mean(r^2) L0_i`` (r the radial lengths of the vertices ``mm`` binds to
+    the segment, L0 the relaxed rest segment lengths ``x`` gives); a belly no vertex is
+    bound to weighs its segments by length, and one of no length keeps its own
+    elongations. None when no muscle pools."""
     pooled = [m for m, spec in enumerate(meshes)
               if getattr(spec, "elongation", "segment") == "belly"]
     if not pooled:
-        return None, None
+        return None
     n_seg = max(len(x) - 1, 0)
     keep = np.ones(n_seg, dtype=bool)
     rows, cols, vals = [], [], []
-    offset = np.zeros(n_seg)
     for m in pooled:
         a, n = int(adr[m]), int(num[m])
         segs = np.arange(a, a + n - 1)
         L0 = np.linalg.norm(np.diff(x[a:a + n], axis=0), axis=1)
         belly = ~tendon[segs]
-        keep[segs[belly]] = False
         sl = mm.vertex_slice(m)
         seg_of = mm.bind_node[sl, 0].astype(np.intp) - a       # the muscle's segment index
         r2 = np.bincount(seg_of, mm.bind_radial[sl] ** 2, minlength=n - 1)
         count = np.bincount(seg_of, minlength=n - 1)
         vol = np.where(count > 0, r2 / np.maximum(count, 1), 0.0) * L0 * np.pi
         w = vol[belly] if vol[belly].sum() > 0 else L0[belly]
+        if not w.sum() > 0:                 # no belly, or one of no length: per segment
+            continue
         w = w / w.sum()
+        keep[segs[belly]] = False
         for s in segs[belly]:
             rows.append(np.full(int(belly.sum()), s))
             cols.append(segs[belly])
@@ -573,9 +573,8 @@ def _belly_pool(mm, x, adr, num, tendon, meshes):
     rows.append(ident)
     cols.append(ident)
     vals.append(np.ones(len(ident)))
-    pool = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows),
+    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows),
                                                  np.concatenate(cols))), shape=(n_seg, n_seg))
-    return pool, offset
 
 
 def _rest_radial(frames, bind_node, w, local):
@@ -596,7 +595,7 @@ def param_elongation(mesh_model: MeshModel, elongation) -> np.ndarray:
     e = np.asarray(elongation, dtype=np.float64)
     e = np.clip(np.where(np.isfinite(e), e, 1.0), E_MIN, E_MAX)
     if mesh_model.pool is not None:         # ``elongation: belly`` muscles
-        e = np.clip(mesh_model.pool @ e + mesh_model.pool_offset, E_MIN, E_MAX)
+        e = np.clip(mesh_model.pool @ e, E_MIN, E_MAX)
     area = mesh_model.spline_kind == "area"
     if area:
         e = 1.0 / e
