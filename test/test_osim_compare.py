@@ -5,7 +5,7 @@ import builtins
 import numpy as np
 import pytest
 
-from muscle_ros.bench import osim_compare
+from muscle_ros.bench import osim_compare, peer_compare
 
 
 def test_jumps_flags_only_a_step_beyond_its_neighbours():
@@ -19,7 +19,7 @@ def test_jumps_flags_only_a_step_beyond_its_neighbours():
 
 def test_worst_keeps_the_sign_of_the_largest_magnitude():
     err = np.array([[0.1, -0.2], [-0.3, 0.15], [0.2, 0.1]])
-    assert osim_compare._worst(err).tolist() == [-0.3, -0.2]
+    assert peer_compare.worst(err).tolist() == [-0.3, -0.2]
 
 
 def test_without_opensim_the_comparison_stops_with_a_message(monkeypatch):
@@ -40,6 +40,6 @@ def test_worst_errors_leave_unconverged_updates_out():
     """An unconverged line is the solver's, not the model's: it takes no part in a worst
     length error, nor in a moment arm whose central difference touches it."""
     unconverged = np.array([False, False, True, False, False])
-    assert osim_compare.converged_rows(unconverged).tolist() == [True, True, False, True, True]
-    assert osim_compare.converged_rows(unconverged, moment_arm=True).tolist() == \
+    assert peer_compare.converged_rows(unconverged).tolist() == [True, True, False, True, True]
+    assert peer_compare.converged_rows(unconverged, moment_arm=True).tolist() == \
         [True, False, False, False, True]

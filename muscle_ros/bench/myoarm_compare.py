@@ -26,16 +26,15 @@ script stops with a message.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
-import time
 import warnings
 
 import numpy as np
 
 from .machine import machine
-from .osim_compare import _worst, converged_rows, scene_lengths
+from .peer_compare import (converged_rows, interleaved_costs, parse_sweeps, scene_lengths,
+                           worst as worst_of, write_json)
 
 #: the correspondence shipped with the package, found like the bundled scene (source
 #: tree, colcon or pip install)
@@ -341,59 +340,27 @@ def _tendon_ids(model, tendons):
     return np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, t) for t in tendons])
 
 
-def mujoco_lengths(model, qpos: np.ndarray, tendons) -> np.ndarray:
-    """MuJoCo's tendon lengths (P, len(tendons)) m at each row of ``qpos`` (P, nq)."""
+def mujoco_posture(model, qpos: np.ndarray, tendons):
+    """A callable ``posture(i)``: write row ``i`` of ``qpos`` (P, nq), run MuJoCo's
+    kinematics, com positions and tendons, and return the ``tendons``' lengths (m) --
+    one posture of MuJoCo."""
     mujoco = _mujoco()
     data = mujoco.MjData(model)
     ids = _tendon_ids(model, tendons)
-    out = np.empty((len(qpos), len(ids)))
-    for i, q in enumerate(qpos):
-        data.qpos[:] = q
+
+    def posture(i):
+        data.qpos[:] = qpos[i]
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         mujoco.mj_tendon(model, data)
-        out[i] = data.ten_length[ids]
-    return out
+        return data.ten_length[ids].copy()
+    return posture
 
 
-def interleaved_costs(model, qpos: np.ndarray, tendons, scene, joint: str,
-                      values: np.ndarray, rounds: int = 7) -> dict:
-    """Seconds per posture of MuJoCo (write qpos, mj_kinematics, mj_comPos, mj_tendon, read
-    the lengths), of the scene (one update with meshes) and of the scene's lines alone,
-    timed in alternating rounds over the same postures so that a loaded machine weighs on
-    all three alike; the median over rounds of each, and of the ratios to MuJoCo."""
-    mujoco = _mujoco()
-    data = mujoco.MjData(model)
-    ids = _tendon_ids(model, tendons)
-    for v in np.linspace(0.0, values[0], 30):
-        scene.update({joint: float(v)})
-    per = {"mujoco": [], "scene": [], "scene_lines_only": []}
-    for r in range(rounds):
-        order = np.arange(len(values)) if r % 2 == 0 else np.arange(len(values))[::-1]
-        start = time.perf_counter()
-        for i in order:
-            data.qpos[:] = qpos[i]
-            mujoco.mj_kinematics(model, data)
-            mujoco.mj_comPos(model, data)
-            mujoco.mj_tendon(model, data)
-            data.ten_length[ids].copy()
-        per["mujoco"].append((time.perf_counter() - start) / len(values))
-        start = time.perf_counter()
-        for i in order:
-            scene.update({joint: float(values[i])})
-        per["scene"].append((time.perf_counter() - start) / len(values))
-        start = time.perf_counter()
-        for i in order[::-1]:
-            scene.update({joint: float(values[i])}, meshes=False)
-        per["scene_lines_only"].append((time.perf_counter() - start) / len(values))
-        scene.update({joint: float(values[order[-1]])})
-    for v in np.linspace(values[0], 0.0, 30):
-        scene.update({joint: float(v)})
-    out = {k: float(np.median(v)) for k, v in per.items()}
-    for k in ("scene", "scene_lines_only"):
-        out[f"{k}_ratio"] = float(np.median(np.array(per[k]) / np.array(per["mujoco"])))
-    out["rounds"] = rounds
-    return out
+def mujoco_lengths(model, qpos: np.ndarray, tendons) -> np.ndarray:
+    """MuJoCo's tendon lengths (P, len(tendons)) m at each row of ``qpos`` (P, nq)."""
+    posture = mujoco_posture(model, qpos, tendons)
+    return np.array([posture(i) for i in range(len(qpos))]).reshape(len(qpos), len(tendons))
 
 
 def compare(model_path: str | None = None, scene_path: str | None = None,
@@ -444,20 +411,20 @@ def compare(model_path: str | None = None, scene_path: str | None = None,
             return -np.gradient(L, q, axis=0)
 
         def worst(err, ok):                # converged updates only (see osim_compare)
-            return dict(zip(muscles, _worst(np.where(ok, err, 0.0)).tolist()))
+            return dict(zip(muscles, worst_of(np.where(ok, err, 0.0)).tolist()))
         report["sweeps"][joint] = {
             "range_deg": [lo, hi], "postures": len(q),
             "worst_length_error_m": worst(ours - ref, ok_l),
             "worst_moment_arm_error_m": worst(ma(ours) - ma(ref), ok_m),
             "worst_length_error_girdle_frozen_m": worst(ours - ref_frozen, ok_l),
             "worst_moment_arm_error_girdle_frozen_m": worst(ma(ours) - ma(ref_frozen), ok_m),
-            "girdle_cost_length_m": dict(zip(muscles, _worst(ref_frozen - ref).tolist())),
+            "girdle_cost_length_m": dict(zip(muscles, worst_of(ref_frozen - ref).tolist())),
             "mujoco_length_range_m": {m: [float(ref[:, i].min()), float(ref[:, i].max())]
                                       for i, m in enumerate(muscles)},
             "shoulder_residual_deg": float(np.degrees(residual)),
             "unconverged_updates": int(unconverged.sum()), "nonfinite_updates": nonfinite,
-            "seconds_per_posture": interleaved_costs(reduced, follow, tendons, scene, joint,
-                                                     q, rounds),
+            "seconds_per_posture": interleaved_costs(
+                "mujoco", mujoco_posture(reduced, follow, tendons), scene, joint, q, rounds),
         }
     return report
 
@@ -510,18 +477,10 @@ def main(argv=None) -> int:
     p.add_argument("--rounds", type=int, default=7, help="alternating timing rounds")
     p.add_argument("--json", default=None, help="also write every figure to this JSON file")
     args = p.parse_args(argv)
-    sweeps = None
-    if args.sweep:
-        sweeps = []
-        for s in args.sweep:
-            c, lo, hi = s.rsplit(":", 2)
-            sweeps.append((c, float(lo), float(hi)))
-    report = compare(args.model, args.scene, args.correspondence, sweeps, args.step_deg,
-                     args.rounds)
+    report = compare(args.model, args.scene, args.correspondence,
+                     parse_sweeps(args.sweep, None), args.step_deg, args.rounds)
     print_report(report)
-    if args.json:
-        with open(args.json, "w", encoding="utf-8") as f:
-            json.dump(report, f, indent=1)
+    write_json(report, args.json)
     return 0
 
 

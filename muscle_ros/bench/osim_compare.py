@@ -25,7 +25,6 @@ compute the same paths (OpenSim reads the paired muscles' lengths only).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -33,6 +32,8 @@ import time
 import numpy as np
 
 from .machine import machine
+from .peer_compare import (converged_rows, interleaved_costs, parse_sweeps, scene_lengths,
+                           worst, write_json)
 
 #: A step in OpenSim's length this far (m) beyond its neighbours' is a jump of its path.
 JUMP_THRESHOLD = 0.3e-3
@@ -48,9 +49,10 @@ def _opensim():
     return opensim
 
 
-def opensim_lengths(model_path: str, coordinate: str, values: np.ndarray, muscles):
-    """OpenSim's path lengths (len(values), len(muscles)) m over one coordinate sweep (rad),
-    the other coordinates at their defaults, and the seconds per posture."""
+def opensim_posture(model_path: str, coordinate: str, values: np.ndarray, muscles):
+    """A callable ``posture(i)``: set ``coordinate`` of a freshly loaded OpenSim model to
+    ``values[i]`` (rad), the other coordinates at their defaults, realise positions and
+    return the ``muscles``' path lengths (m) -- one posture of OpenSim."""
     osim = _opensim()
     model = osim.Model(model_path)
     state = model.initSystem()
@@ -58,88 +60,23 @@ def opensim_lengths(model_path: str, coordinate: str, values: np.ndarray, muscle
     forces = [osim.PathActuator.safeDownCast(model.getForceSet().get(m)) or
               model.getMuscles().get(m) for m in muscles]
     paths = [f.getGeometryPath() for f in forces]
-    out = np.empty((len(values), len(muscles)))
-    start = time.perf_counter()
-    for i, v in enumerate(values):
-        coord.setValue(state, float(v), False)
+
+    def posture(i):
+        coord.setValue(state, float(values[i]), False)
         model.realizePosition(state)
-        out[i] = [p.getLength(state) for p in paths]
-    return out, (time.perf_counter() - start) / len(values)
+        return [p.getLength(state) for p in paths]
+    return posture
 
 
-def scene_lengths(scene, coordinate: str, values: np.ndarray, muscles, approach: int = 60):
-    """The scene's lengths (len(values), len(muscles)) m over one sweep, reached from rest
-    in ``approach`` steps; the seconds per update; which updates did not converge
-    (len(values),) bool; the number of updates with a non-finite value."""
-    rest = {coordinate: 0.0}
-    scene.update(rest)
-    for v in np.linspace(0.0, values[0], approach):
-        scene.update({coordinate: float(v)})
-    for v in values[:5]:                                   # compile and warm up
-        scene.update({coordinate: float(v)})
-    scene.update({coordinate: float(values[0])})
+def opensim_lengths(model_path: str, coordinate: str, values: np.ndarray, muscles):
+    """OpenSim's path lengths (len(values), len(muscles)) m over one coordinate sweep (rad),
+    the other coordinates at their defaults, and the seconds per posture."""
+    posture = opensim_posture(model_path, coordinate, values, muscles)
     out = np.empty((len(values), len(muscles)))
-    unconverged = np.zeros(len(values), dtype=bool)
-    nonfinite = 0
     start = time.perf_counter()
-    for i, v in enumerate(values):
-        r = scene.update({coordinate: float(v)})
-        unconverged[i] = not r.converged
-        out[i] = [r[m].length for m in muscles]
-        nonfinite += int(not np.isfinite(r.arrays.nodes).all())
-    per = (time.perf_counter() - start) / len(values)
-    start = time.perf_counter()                            # the lines alone, no meshes
-    for v in values[::-1]:
-        scene.update({coordinate: float(v)}, meshes=False)
-    per_lines = (time.perf_counter() - start) / len(values)
-    for v in np.linspace(values[0], 0.0, approach):       # back to rest for the next sweep
-        scene.update({coordinate: float(v)})
-    return out, (per, per_lines), unconverged, nonfinite
-
-
-def interleaved_costs(model_path: str, scene, coordinate: str, values: np.ndarray, muscles,
-                      joint: str | None = None, rounds: int = 7) -> dict:
-    """Seconds per posture of OpenSim (set the coordinate, realise positions, read every
-    muscle's length), of the scene (one update with meshes) and of the scene's lines
-    alone, timed in alternating rounds over the same postures so that a loaded machine
-    weighs on all three alike; the median over rounds of each, and of the ratios.
-    ``muscles`` are OpenSim's names; ``joint`` the scene's joint for ``coordinate``."""
-    joint = joint or coordinate
-    osim = _opensim()
-    model = osim.Model(model_path)
-    state = model.initSystem()
-    coord = model.getCoordinateSet().get(coordinate)
-    paths = [model.getMuscles().get(m).getGeometryPath() for m in muscles]
-    for v in np.linspace(0.0, values[0], 30):
-        scene.update({joint: float(v)})
-    per = {"opensim": [], "scene": [], "scene_lines_only": []}
-    for r in range(rounds):
-        order = values if r % 2 == 0 else values[::-1]
-        start = time.perf_counter()
-        for v in order:
-            coord.setValue(state, float(v), False)
-            model.realizePosition(state)
-            for p in paths:
-                p.getLength(state)
-        per["opensim"].append((time.perf_counter() - start) / len(values))
-        start = time.perf_counter()
-        for v in order:
-            scene.update({joint: float(v)})
-        per["scene"].append((time.perf_counter() - start) / len(values))
-        start = time.perf_counter()
-        for v in order[::-1]:
-            scene.update({joint: float(v)}, meshes=False)
-        per["scene_lines_only"].append((time.perf_counter() - start) / len(values))
-        if r % 2 == 0:                      # the scene's next round starts where it stopped
-            for v in order[::-1][-1:]:
-                scene.update({joint: float(v)})
-    for v in np.linspace(values[0], 0.0, 30):
-        scene.update({joint: float(v)})
-    out = {k: float(np.median(v)) for k, v in per.items()}
-    for k in ("scene", "scene_lines_only"):
-        out[f"{k}_ratio"] = float(np.median(np.array(per[k]) / np.array(per["opensim"])))
-    out["rounds"] = rounds
-    return out
+    for i in range(len(values)):
+        out[i] = posture(i)
+    return out, (time.perf_counter() - start) / len(values)
 
 
 def _jumps(lengths: np.ndarray, threshold: float = JUMP_THRESHOLD) -> np.ndarray:
@@ -152,22 +89,6 @@ def _jumps(lengths: np.ndarray, threshold: float = JUMP_THRESHOLD) -> np.ndarray
         local = np.median(d[max(0, i - 5):i + 6], axis=0)
         out[i] = np.abs(d[i] - local) > threshold
     return out
-
-
-def _worst(err: np.ndarray) -> np.ndarray:
-    """Per column, the signed value of largest magnitude."""
-    idx = np.argmax(np.abs(err), axis=0)
-    return err[idx, np.arange(err.shape[1])]
-
-
-def converged_rows(unconverged: np.ndarray, moment_arm: bool = False) -> np.ndarray:
-    """(P,) bool: the samples a worst error may come from -- converged updates only (an
-    unconverged line is the solver's, not the model's), and for a moment arm (central
-    differences) also converged neighbours."""
-    ok = ~np.asarray(unconverged, dtype=bool)
-    if moment_arm:
-        ok = ok & np.r_[ok[1:], True] & np.r_[True, ok[:-1]]
-    return ok
 
 
 def read_correspondence(path: str) -> tuple[dict, dict]:
@@ -238,12 +159,12 @@ def compare(model_path: str, scene_path: str | None = None, sweeps=DEFAULT_SWEEP
         ma_err = np.where(smooth & ok_m, ma_ours - ma_ref, 0.0)
         report["sweeps"][coordinate] = {
             "range_deg": [lo, hi], "postures": len(q),
-            "worst_length_error_m": dict(zip(muscles, _worst(
+            "worst_length_error_m": dict(zip(muscles, worst(
                 np.where(ok_l, ours - ref, 0.0)).tolist())),
-            "worst_moment_arm_error_m": dict(zip(muscles, _worst(
+            "worst_moment_arm_error_m": dict(zip(muscles, worst(
                 np.where(ok_m, ma_ours - ma_ref, 0.0)).tolist())),
             "worst_moment_arm_error_away_from_jumps_m": dict(zip(muscles,
-                                                                 _worst(ma_err).tolist())),
+                                                                 worst(ma_err).tolist())),
             "opensim_jumps": {m: [[float(deg[i + 1]), float(ref[i + 1, j] - ref[i, j])]
                                   for i in np.flatnonzero(jumps[:, j])]
                               for j, m in enumerate(muscles)},
@@ -252,8 +173,9 @@ def compare(model_path: str, scene_path: str | None = None, sweeps=DEFAULT_SWEEP
             "unconverged_updates": int(unconverged.sum()),
             "unconverged_postures_deg": [float(d) for d in deg[unconverged]],
             "nonfinite_updates": nonfinite,
-            "seconds_per_posture": interleaved_costs(model_path, scene, coordinate, q,
-                                                     osim_muscles, joint),
+            "seconds_per_posture": interleaved_costs(
+                "opensim", opensim_posture(model_path, coordinate, q, osim_muscles), scene,
+                joint, q),
         }
     return report
 
@@ -306,18 +228,10 @@ def main(argv=None) -> int:
                    help="a coordinate sweep in degrees (default: arm26's elbow and shoulder)")
     p.add_argument("--json", default=None, help="also write every figure to this JSON file")
     args = p.parse_args(argv)
-    sweeps = DEFAULT_SWEEPS
-    if args.sweep:
-        sweeps = []
-        for s in args.sweep:
-            c, lo, hi = s.rsplit(":", 2)
-            sweeps.append((c, float(lo), float(hi)))
-    report = compare(args.model, args.scene, sweeps, args.step_deg, args.margin,
-                     args.correspondence)
+    report = compare(args.model, args.scene, parse_sweeps(args.sweep, DEFAULT_SWEEPS),
+                     args.step_deg, args.margin, args.correspondence)
     print_report(report)
-    if args.json:
-        with open(args.json, "w", encoding="utf-8") as f:
-            json.dump(report, f, indent=1)
+    write_json(report, args.json)
     return 0
 
 
