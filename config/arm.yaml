@@ -422,7 +422,7 @@ muscles:
   # EA 5.2 N belly / 760 N tendon = about 200 / 3e+04 N/m per segment
   # (mean segment 26 mm; no segment is marked tendon);
   # damping about 15 % of critical for one segment and one node.
-  # DELT3-P2: a soft anchor (10 N/m; doc/arm_scene.md); with 3000 N/m the belly
+  # DELT3-P2: a soft anchor (5 N/m; doc/arm_scene.md); with 3000 N/m the belly
   # segments collapsed onto it (zero length, volume ratio -0.47 .. 5.66) when the arm is raised.
   # Its last segment is belly, not tendon: near full abduction origin and insertion come within
   # a third of the rest length, and a stiff 25 mm tendon left all of that shortening to the
@@ -439,7 +439,7 @@ muscles:
     nodes:
       - {position: [-0.06372, -0.13588, 0.02822], bone: scapula, dynamic: false}   # 0: DELT3-P1 (spine of the scapula)
       - {position: [-0.07209, -0.1546, 0.01118], bone: scapula, dynamic: true}   # 1: belly
-      - {position: [-0.08047, -0.17333, -0.00585], bone: scapula, dynamic: true, anchor: 10.0}   # 2: DELT3-P2 (behind the humeral head); a soft via point (see doc/arm_scene.md)
+      - {position: [-0.08047, -0.17333, -0.00585], bone: scapula, dynamic: true, anchor: 5.0}   # 2: DELT3-P2 (behind the humeral head); a soft via point (see doc/arm_scene.md)
       - {position: [-0.06422, -0.17511, -0.02514], bones: {scapula: 0.6, humerus: 0.4}, dynamic: true}   # 3: shoulder crossing
       - {position: [-0.04797, -0.17689, -0.04444], bones: {scapula: 0.4, humerus: 0.6}, dynamic: true}   # 4: belly
       - {position: [-0.03173, -0.17867, -0.06373], bone: humerus, dynamic: true}   # 5: belly
