@@ -24,7 +24,7 @@ from ..model.errors import Problem, SceneError, suggest
 from ..model.spec import (FIELD_EFFECTS, FIELD_SHAPES, FIELD_SIDES, FIELD_WRAPS, JOINT_TYPES,
                           MESH_ELONGATIONS, MESH_PROFILES, SOLVER_MODES, FieldSpec, JointSpec,
                           MeshSpec, MuscleSpec, NodeSpec, SceneSpec, SegmentSpec, SkeletonSpec,
-                          SolverSpec)
+                          SolverSpec, field_option_problems)
 from .mesh_files import FORMATS as MESH_FORMATS
 from .mesh_files import MeshFileError, load_mesh
 from .urdf import UrdfError, skeleton_from_urdf
@@ -729,26 +729,11 @@ def read_field(r: _Reader, doc, path, bones, muscles) -> FieldSpec | None:
                          maximum=MAX_COORDINATE)
     wrap = r.string(_get(f, "wrap"), f"{path}.wrap", default="band", choices=FIELD_WRAPS)
     side = r.string(_get(f, "side"), f"{path}.side", default="all", choices=FIELD_SIDES)
-    if wrap == "surface" and effect is not None and shape is not None and (
-            effect != "repel" or shape == "metaball"):
-        r.add(f"{path}.wrap", f"'surface' applies to a repelling ellipsoid or capsule, found "
-              f"{effect} {shape}", "value")
-        wrap = None
-    if wrap == "surface" and radii is not None and influence is not None:
-        smallest = float(radii[0] if shape == "capsule" else radii.min())
-        if not influence < smallest:
-            r.add(f"{path}.influence", f"a surface wrap puts the band inside the surface: "
-                  f"expected influence < the smallest radius {smallest:g} m, found "
-                  f"{influence:g} m", "value")
-            influence = None
-    if shape == "metaball" and side not in (None, "all"):
-        r.add(f"{path}.side", f"a metaball acts on every side (side: all), found '{side}'",
-              "value")
-        side = None
-    if shape == "capsule" and side in ("+z", "-z"):
-        r.add(f"{path}.side", f"a capsule acts on a side across its axis (+x, -x, +y, -y), "
-              f"found '{side}'", "value")
-        side = None
+    for key, msg in field_option_problems(shape, effect, wrap, side, radii, influence):
+        r.add(f"{path}.{key}", msg, "value")
+        wrap, influence, side = (None if key == "wrap" else wrap,
+                                 None if key == "influence" else influence,
+                                 None if key == "side" else side)
     targets = None
     if "muscles" in f:
         lst = r.sequence(f["muscles"], f"{path}.muscles", min_len=1)

@@ -60,6 +60,7 @@ import numpy as np
 
 from . import kernels
 from .errors import Problem, SceneError
+from .spec import field_option_problems
 from .kernels import CAPSULE, ELLIPSOID, METABALL, SIDE_STRIDE
 
 SHAPE_CODE = {"ellipsoid": ELLIPSOID, "metaball": METABALL, "capsule": CAPSULE}
@@ -135,14 +136,15 @@ def compile_fields(specs, bone_index, bone_rest, muscle_segments) -> FieldSet:
     surface = np.array([s.radii for s in specs], dtype=np.float64).reshape(-1, 3)
     shape = np.array([SHAPE_CODE[s.shape] for s in specs], dtype=np.intp)
     side = np.array([SIDE_CODE[getattr(s, "side", "all")] for s in specs], dtype=np.intp)
-    bad_side = [Problem(f"fields[{i}].side", "a capsule acts on a side across its axis "
-                        f"(+x, -x, +y, -y), found '{s.side}'", "value")
-                for i, s in enumerate(specs) if s.shape == "capsule" and side[i] >= 5]
-    bad_side += [Problem(f"fields[{i}].side", f"a metaball acts on every side (side: all), "
-                         f"found '{s.side}'", "value")
-                 for i, s in enumerate(specs) if s.shape == "metaball" and side[i] != 0]
-    if bad_side:                # a capsule's distance does not depend on z along its axis
-        raise SceneError(bad_side)
+    # the index is the spec's list (a scene compiled with some muscles only may have
+    # dropped fields), so the message names the field too
+    bad = [Problem(f"fields[{i}].{key}", f"field '{s.name}': {msg}", "value")
+           for i, s in enumerate(specs)
+           for key, msg in field_option_problems(s.shape, s.effect, getattr(s, "wrap", "band"),
+                                           getattr(s, "side", "all"), surface[i],
+                                           float(s.influence))]
+    if bad:
+        raise SceneError(bad)
     repel = np.array([s.effect == "repel" for s in specs], dtype=bool)
     strength = np.array([s.strength for s in specs], dtype=np.float64)
     influence = np.array([s.influence for s in specs], dtype=np.float64)
@@ -179,35 +181,18 @@ def surface_band_radii(specs, surface, shape, influence) -> np.ndarray:
     the distance is ``s_f (rho_f - 1)`` with ``s_f = c s`` and ``rho_f = rho / c``, so
     ``d = h`` exactly where ``rho = 1``, along every direction.
 
-    Raises SceneError (path ``fields[i].influence`` / ``.wrap``) for a surface wrap the
-    band cannot fit inside (h >= the smallest radius), or that is not a repelling
-    ellipsoid or capsule (an attracting or metaball field has no wall to compensate)."""
+    The specs are checked first (:func:`.spec.field_option_problems`): a surface wrap here is a
+    repelling ellipsoid or capsule whose band fits inside it."""
     radii = surface.copy()
-    problems = []
     for i, s in enumerate(specs):
         if getattr(s, "wrap", "band") != "surface":
             continue
-        if s.effect != "repel" or s.shape == "metaball":
-            problems.append(Problem(f"fields[{i}].wrap", "'surface' applies to a repelling "
-                                    f"ellipsoid or capsule, found {s.effect} {s.shape}", "value"))
-            continue
         h = influence[i]
-        if shape[i] == CAPSULE:
-            smallest = surface[i, 0]
-        else:
-            smallest = surface[i].min()
-        if not h < smallest:
-            problems.append(Problem(
-                f"fields[{i}].influence", f"a surface wrap puts the band inside the surface: "
-                f"expected influence < the smallest radius {smallest:g} m, found {h:g} m",
-                "value"))
-            continue
+        smallest = surface[i, 0] if shape[i] == CAPSULE else surface[i].min()
         if shape[i] == CAPSULE:
             radii[i, :2] = smallest - h            # the half-length of the axis stays
         else:
             radii[i] = surface[i] * (1.0 - h / smallest)
-    if problems:
-        raise SceneError(problems)
     return radii
 
 

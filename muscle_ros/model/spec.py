@@ -18,7 +18,7 @@ import numpy as np
 __all__ = ["JOINT_TYPES", "FIELD_SHAPES", "FIELD_EFFECTS", "FIELD_WRAPS", "FIELD_SIDES",
            "MESH_PROFILES", "MESH_ELONGATIONS", "SOLVER_MODES",
            "JointSpec", "SkeletonSpec", "NodeSpec", "SegmentSpec", "MeshSpec", "MuscleSpec",
-           "FieldSpec", "SolverSpec", "SceneSpec"]
+           "FieldSpec", "SolverSpec", "SceneSpec", "field_option_problems"]
 
 #: Joint types of a skeleton (URDF's one-degree-of-freedom types and ``fixed``).
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
@@ -153,3 +153,29 @@ class SceneSpec:
     fields: list[FieldSpec]
     solver: SolverSpec
     source: str | None = None
+
+
+def field_option_problems(shape, effect, wrap, side, radii, influence) -> list:
+    """What is wrong with one field's ``wrap`` and ``side`` given its shape (``ellipsoid``,
+    ``metaball``, ``capsule``), effect, radii ((3,) m; a capsule (r, r, half_length))
+    and influence (m): ``[(key, message)]``, key ``wrap``, ``influence`` or ``side``.
+    A value of None (already refused by the reader) skips the checks that need it. One
+    set of rules for the scene-file reader (which names the document path) and the
+    compiler (for specs built in a program)."""
+    out = []
+    if wrap == "surface" and effect is not None and shape is not None and (
+            effect != "repel" or shape == "metaball"):
+        out.append(("wrap", f"'surface' applies to a repelling ellipsoid or capsule, found "
+                            f"{effect} {shape}"))
+    elif wrap == "surface" and radii is not None and influence is not None:
+        smallest = float(radii[0] if shape == "capsule" else np.min(radii))
+        if not influence < smallest:
+            out.append(("influence", f"a surface wrap puts the band inside the surface: "
+                                     f"expected influence < the smallest radius {smallest:g} m, "
+                                     f"found {influence:g} m"))
+    if shape == "metaball" and side not in (None, "all"):
+        out.append(("side", f"a metaball acts on every side (side: all), found '{side}'"))
+    if shape == "capsule" and side in ("+z", "-z"):     # its distance does not depend on z
+        out.append(("side", f"a capsule acts on a side across its axis (+x, -x, +y, -y), "
+                            f"found '{side}'"))
+    return out
