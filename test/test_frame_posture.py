@@ -17,23 +17,10 @@ from muscle_ros.io.bundled import bundled_scene_path
 from muscle_ros.model import mesh as M
 from muscle_ros.model.frames import frame_angle, posture_frames, reference_twist
 
-TWIST = """
-skeleton:
-  bones: [upper, lower]
-  joints:
-    - {name: twist, type: continuous, parent: upper, child: lower,
-       origin: {xyz: [0, 0, -0.3]}, axis: [0, 0, 1]}
-muscles:
-  - name: pronator
-    nodes:
-      - {position: [0, 0, -0.05], bone: upper}
-      - {position: [0, 0, -0.15], bone: upper, dynamic: false}
-      - {position: [0, 0, -0.25], bone: upper, dynamic: false}
-      - {position: [0, 0, -0.35], bone: lower, dynamic: false}
-      - {position: [0, 0, -0.45], bone: lower, dynamic: false}
-      - {position: [0, 0, -0.55], bone: lower}
-    mesh: {profile: cylinder, belly_radius: 0.01, rings: 24, sides: 12}
-"""
+import test_frames
+
+# test_frames' twisting pair of bones, its muscle given a mesh
+TWIST = test_frames.TWIST + "    mesh: {profile: cylinder, belly_radius: 0.01, rings: 24, sides: 12}\n"
 
 
 def fresh_meshes(scene, nodes, bones, q, elongation):

@@ -27,12 +27,13 @@ from __future__ import annotations
 import os
 import platform
 import random
-import struct
 import sys
 import threading
 import time
 
 import numpy as np
+
+from ..ros.marker_codec import header_stamp
 
 __all__ = ["run_node_bench", "ros_description", "CompletionProbe", "run"]
 
@@ -50,10 +51,6 @@ def ros_description() -> str:
     except Exception:                               # noqa: BLE001
         rmw = os.environ.get("RMW_IMPLEMENTATION", "?")
     return f"{platform.system()} {platform.release()}, rclpy {rclpy_v}, {rmw}"
-
-
-def _stamp_of(data: bytes) -> tuple[int, int]:
-    return struct.unpack_from("<iI", data, 4)
 
 
 class CompletionProbe:
@@ -91,7 +88,7 @@ class CompletionProbe:
             self.lock.notify_all()
 
     def _on_marker(self, data):
-        stamp = _stamp_of(data)
+        stamp = header_stamp(data)
         with self.lock:
             self.counts["markers"] += 1
             if stamp in self.pending:
@@ -99,12 +96,25 @@ class CompletionProbe:
                 self._complete(stamp)
 
     def _on_diag(self, data):
-        stamp = _stamp_of(data)
+        stamp = header_stamp(data)
         with self.lock:
             self.counts["diag"] += 1
             if stamp in self.pending:
                 self.pending[stamp][1] = True
                 self._complete(stamp)
+
+
+def stop_spinning(executors, threads, nodes, ctx) -> None:
+    """Tear down an in-process ROS setup: shut the executors down, join the threads
+    that spun them, destroy the nodes and shut the context down (in that order, so no
+    callback runs on a destroyed node)."""
+    for e in executors:
+        e.shutdown(timeout_sec=5.0)
+    for th in threads:
+        th.join(timeout=10.0)
+    for n in nodes:
+        n.destroy_node()
+    ctx.try_shutdown()
 
 
 def _measure(scene_file, scene_yaml, markers: bool, updates: int, warmup: int,
@@ -210,13 +220,7 @@ def _measure(scene_file, scene_yaml, markers: bool, updates: int, warmup: int,
                    flood_update_rate=(node.stats.updates - u0) / elapsed,
                    flood_skipped=node.stats.skipped - s0)
     finally:
-        for e in (ex_node, ex_probe):
-            e.shutdown(timeout_sec=5.0)
-        for th in threads:
-            th.join(timeout=10.0)
-        node.destroy_node()
-        probe.destroy_node()
-        ctx.try_shutdown()
+        stop_spinning((ex_node, ex_probe), threads, (node, probe), ctx)
     return out
 
 

@@ -62,6 +62,7 @@ def live_node_rate(scene_path: str, n: int) -> float:
     from ..ros.demo import demo_motion
     from ..ros.middleware import use_bundled_profile
     from ..ros.node import MuscleNode
+    from .node import stop_spinning
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")
     use_bundled_profile()
@@ -121,13 +122,7 @@ def live_node_rate(scene_path: str, n: int) -> float:
         wait_updates(warm + n, 600.0)
         return n / (time.perf_counter() - t0)
     finally:
-        for e in executors:
-            e.shutdown(timeout_sec=5.0)
-        for th in threads:
-            th.join(timeout=10.0)
-        node.destroy_node()
-        probe.destroy_node()
-        ctx.try_shutdown()
+        stop_spinning(executors, threads, (node, probe), ctx)
 
 
 def run(scene_path: str, quick: bool = False, out=print) -> dict:

@@ -36,13 +36,14 @@ import argparse
 import os
 import random
 import signal
-import struct
 import subprocess
 import sys
 import threading
 import time
 
 import numpy as np
+
+from ..ros.marker_codec import header_stamp
 
 #: RViz's default QoS of a Marker display: reliable, volatile, keep last 5
 RVIZ_MARKER_DEPTH = 5
@@ -66,10 +67,6 @@ def _counter_deltas(c0: dict, c1: dict) -> dict:
         except (KeyError, ValueError):
             out[f"node_{key}"] = None
     return out
-
-
-def _stamp_of(data: bytes) -> tuple[int, int]:
-    return struct.unpack_from("<iI", data, 4)
 
 
 def _node_env(profile: str) -> dict:
@@ -176,7 +173,7 @@ class _Outputs:
 
     def _on_marker(self, data):
         t = time.perf_counter_ns()
-        stamp = _stamp_of(data)
+        stamp = header_stamp(data)
         with self.lock:
             self.marker_bytes += len(data)
             c = self.count[stamp] = self.count.get(stamp, 0) + 1
@@ -187,7 +184,7 @@ class _Outputs:
     def _on_diag(self, data):
         t = time.perf_counter_ns()
         with self.lock:
-            self.diag.setdefault(_stamp_of(data), t)
+            self.diag.setdefault(header_stamp(data), t)
             self.lock.notify_all()
 
 

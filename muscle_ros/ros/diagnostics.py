@@ -74,6 +74,15 @@ def _finite(a) -> bool:
     return a.size == 0 or bool(np.isfinite(a.min()) and np.isfinite(a.max()))
 
 
+def _volumes_finite(m) -> bool:
+    """A muscle result's mesh volumes, where it has them, are finite."""
+    for name in ("volume", "rest_volume"):
+        v = getattr(m, name, None)
+        if v is not None and not math.isfinite(v):
+            return False
+    return True
+
+
 def result_is_finite(result) -> bool:
     """True when every number the node would publish for ``result`` (an
     ``UpdateResult``) is finite: per muscle the nodes, length, rest length,
@@ -93,12 +102,9 @@ def result_is_finite(result) -> bool:
         # the whole elongation array finite: so is every muscle's slice of it
         whole = _finite(arrays.elongation)
         for m in result:
-            if not (math.isfinite(m.rest_length) and (whole or _finite(m.elongation))):
+            if not (math.isfinite(m.rest_length) and (whole or _finite(m.elongation))
+                    and _volumes_finite(m)):
                 return False
-            for name in ("volume", "rest_volume"):
-                v = getattr(m, name, None)
-                if v is not None and not math.isfinite(v):
-                    return False
         return True
     for m in result:
         if not (math.isfinite(m.length) and math.isfinite(m.rest_length)
@@ -110,10 +116,8 @@ def result_is_finite(result) -> bool:
             v = getattr(m, name, None)
             if v is not None and not _finite(v):
                 return False
-        for name in ("volume", "rest_volume"):
-            v = getattr(m, name, None)
-            if v is not None and not math.isfinite(v):
-                return False
+        if not _volumes_finite(m):
+            return False
     return True
 
 

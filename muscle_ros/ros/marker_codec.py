@@ -540,6 +540,13 @@ def decode_marker_array_points(data: bytes) -> list[tuple[np.ndarray, np.ndarray
     return out
 
 
+def header_stamp(data: bytes) -> tuple[int, int]:
+    """``header.stamp`` (sec, nanosec) of a serialized message that begins with a
+    ``std_msgs/Header`` (a Marker, a DiagnosticArray), read from its first 8 bytes
+    after the encapsulation header."""
+    return _STAMP.unpack_from(data, 4)
+
+
 def decode_marker_array_stamps(data: bytes) -> list[tuple[int, int]]:
     """``header.stamp`` (sec, nanosec) of every marker of a serialized
     ``visualization_msgs/MarkerArray``, without reading the vertex data."""
