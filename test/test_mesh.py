@@ -472,8 +472,10 @@ def ref_deform(mm_inputs, x_post, f_post, e, rule, kind):
         parts = []
         for p in v:
             j, w, la, lb = ref_bind(p, xr, fr)
-            s = float(np.linalg.norm(np.diff(xr, axis=0), axis=1)[:j].sum()
-                      + w * np.linalg.norm(xr[j + 1] - xr[j]))
+            seg_len = np.linalg.norm(np.diff(xr, axis=0), axis=1)
+            s = float(seg_len[:j].sum() + w * seg_len[j])
+            # the elongation is read at the arc length quantised to PARAM_STEP
+            s = min(max(round(s / M.PARAM_STEP) * M.PARAM_STEP, 0.0), float(seg_len.sum()))
             ev = ref_vertex_e(s, xr, em, kind)
             k = 1.0 if tendon[a + j] else (math.sqrt(ev) if rule == "paper"
                                             else 1.0 / math.sqrt(ev))
@@ -586,3 +588,25 @@ def test_frames_and_meshes_never_non_finite(moves, snap, angle, e):
         v = M.deform_meshes(m.mm, y, f, np.array(e), rule)
         assert np.isfinite(v).all()
         assert np.isfinite(M.volumes(m.mm, v)).all()
+
+
+def test_quantised_parameters_move_vertices_by_under_a_micrometre(monkeypatch):
+    """Vertex arc lengths are quantised to PARAM_STEP to share their elongation
+    (fewer parameters for the spline): on the bundled scene, over random postures, the
+    vertices stay within 1 um and the belly elongations within 2e-3 of the ones read at
+    each vertex's exact arc length, with well under half the parameters."""
+    from pathlib import Path
+    from muscle_ros.bench.volumes import random_postures
+    arm = Path(__file__).resolve().parents[1] / "config" / "arm.yaml"
+    quantised = Scene.from_file(arm)
+    monkeypatch.setattr(M, "PARAM_STEP", 1e-12)
+    exact = Scene.from_file(arm)
+    mq, me = quantised.model.meshes, exact.model.meshes
+    assert len(mq.param_s) < 0.5 * len(me.param_s)
+    belly = ~mq.vert_tendon
+    for q in random_postures(quantised, 40, seed=11):
+        pos = dict(zip(quantised.joint_names, q))
+        a, b = quantised.update(pos).arrays, exact.update(pos).arrays
+        assert np.abs(a.vertices - b.vertices).max() < 1e-6
+        de = M.vertex_elongation(mq, a.elongation) - M.vertex_elongation(me, b.elongation)
+        assert np.abs(de[belly]).max() < 2e-3

@@ -474,8 +474,12 @@ def posture_frames(frame_model: FrameModel, x, bone_T, q, return_twist=False):
     direction in its bone tracked from the chord's end frame instead of rotated from
     rest. What an update uses."""
     twist, ends = reference(frame_model, q)
-    state = FrameState(twist=twist, end_local=ends)
-    return node_frames(frame_model, x, bone_T, return_twist=return_twist, state=state)
+    # a throwaway state: read by the kernel, never written back (node_frames would
+    # also store the end frames it gives, a cost an update has no use for)
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    R = np.ascontiguousarray(np.asarray(bone_T, dtype=np.float64)[:, :3, :3])
+    frames, tw = _frames(frame_model, x, R, twist, state=FrameState(twist=twist, end_local=ends))
+    return (frames, tw) if return_twist else frames
 
 
 @dataclass

@@ -1258,8 +1258,8 @@ def deform_vertices(x, frames, bind_node, bind_weight, bind_local, rest_radial, 
     radial factor of each vertex parameter, vert_param (V,) the vertex's parameter.
     With ``parts`` also writes the axial part (k = 0) and the radial part (the
     coefficient of k) to ``axial``/``radial`` (V,3), which the exact-volume rule
-    needs. Returns False if a vertex is not finite."""
-    ok = True
+    needs. The caller checks the result for non-finite values (one pass over ``out``,
+    :func:`all_finite_within`), which this loop leaves out to stay lean."""
     for v in range(bind_node.shape[0]):
         a = bind_node[v, 0]
         b = bind_node[v, 1]
@@ -1279,17 +1279,15 @@ def deform_vertices(x, frames, bind_node, bind_weight, bind_local, rest_radial, 
         if rn > 1e-9 * L0:
             g = L0 / rn
             r0, r1, r2 = r0 * g, r1 * g, r2 * g
-        for c in range(3):
-            ax = wa * (x[a, c] + frames[a, c, 2] * az_) + wb * (x[b, c] + frames[b, c, 2] * bz_)
-            rd = r0 if c == 0 else (r1 if c == 1 else r2)
-            val = ax + kv * rd
-            out[v, c] = val
-            if parts:
-                axial[v, c] = ax
-                radial[v, c] = rd
-            if not math.isfinite(val):
-                ok = False
-    return ok
+        a0 = wa * (x[a, 0] + frames[a, 0, 2] * az_) + wb * (x[b, 0] + frames[b, 0, 2] * bz_)
+        a1 = wa * (x[a, 1] + frames[a, 1, 2] * az_) + wb * (x[b, 1] + frames[b, 1, 2] * bz_)
+        a2 = wa * (x[a, 2] + frames[a, 2, 2] * az_) + wb * (x[b, 2] + frames[b, 2, 2] * bz_)
+        out[v, 0] = a0 + kv * r0
+        out[v, 1] = a1 + kv * r1
+        out[v, 2] = a2 + kv * r2
+        if parts:
+            axial[v, 0], axial[v, 1], axial[v, 2] = a0, a1, a2
+            radial[v, 0], radial[v, 1], radial[v, 2] = r0, r1, r2
 
 
 # ----------------------------------------------------------------------------

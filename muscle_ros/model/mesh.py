@@ -56,8 +56,7 @@ Two splines (``compile_meshes(..., spline=)``):
 A spline is linear in its data, so the map from the ``N - 1`` segment values to
 the vertex values is one fixed sparse matrix (or two) compiled once. It is
 evaluated at the distinct vertex parameters only (muscle, tendon flag, rest arc
-length quantised to 1e-12 m: one per ring of a generated mesh) and gathered to
-the vertices. Radial factor ``k`` per rule:
+length quantised to :data:`PARAM_STEP`) and gathered to the vertices. Radial factor ``k`` per rule:
 
 - ``volume`` (default): ``k = 1 / sqrt(e)``. Cross-section area times length
   stays constant, so a shortening belly bulges and keeps its volume -- what a
@@ -112,6 +111,16 @@ from .spec import MESH_PROFILES as PROFILES  # noqa: E402  (one definition, in t
 E_MIN, E_MAX = 0.05, 20.0        # elongation clamp
 LAM_MIN, LAM_MAX = 0.2, 5.0      # exact-volume factor clamp
 NEWTON_STEPS = 12
+#: m: vertex arc lengths are quantised to this to share their elongation. The vertices
+#: of one ring of a generated tube lie up to a few mm apart along the line where the
+#: ring crosses a bent node's plane, so exact arc lengths (1e-12 m) gave 10,869
+#: parameters for the bundled scene's 20,500 vertices; 1 um gives 3,891, and
+#: param_elongation drops from 53 to 32 us. Over 300 random postures of the bundled
+#: scene that moved vertices by at most 0.17 um and belly elongations by 4e-4; tendon
+#: elongations (colour only: tendons keep their radius) by up to 0.04, where a tendon
+#: string's spline is steep. 0.1 mm (761 parameters) moved belly elongations by 0.036.
+#: test_mesh.py::test_quantised_parameters_move_vertices_by_under_a_micrometre
+PARAM_STEP = 1e-6
 VOLUME_CHUNK = 8192                 # triangles per pass of the exact rule's cubic
 
 
@@ -293,7 +302,7 @@ class MeshModel:
     """All muscle meshes of a scene, bound to the rest line (immutable after compile).
 
     M muscles, N nodes, V vertices, T triangles, U distinct vertex parameters
-    (muscle, tendon flag, rest arc length: one per ring of a generated mesh).
+    (muscle, tendon flag, rest arc length quantised to PARAM_STEP).
 
     muscle_names : (M,) list
     n_nodes : int
@@ -464,10 +473,11 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
         if len(v):
             seg, w, loc = bind_vertices(v, xm, fm_)
             s = node_s[seg] + w * seg_len[seg]
-            # distinct (tendon, arc length) pairs: s quantised to 1e-12 m
-            key = np.stack([tendon[seg].astype(np.int64), np.round(s * 1e12).astype(np.int64)], 1)
+            # distinct (tendon, arc length) pairs: s quantised to PARAM_STEP
+            key = np.stack([tendon[seg].astype(np.int64),
+                            np.round(s / PARAM_STEP).astype(np.int64)], 1)
             ukey, inv = np.unique(key, axis=0, return_inverse=True)
-            us = ukey[:, 1] * 1e-12
+            us = np.clip(ukey[:, 1] * PARAM_STEP, node_s[0], node_s[-1])
             _, ival, basis = _spline_rows(node_s, us, spline)
             e_rows.append(np.repeat(np.arange(len(us)) + u_off, 4))
             e_cols.append(((g_off + ival) * 4)[:, None].repeat(4, 1).ravel()
