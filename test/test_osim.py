@@ -651,6 +651,28 @@ def test_arm26_elbow_sweep_converges_with_finite_numbers(arm26):
     assert (np.diff(lengths[:, names.index("BRA")]) <= 1e-6).all()
 
 
+
+@needs_arm26
+def test_arm26_shoulder_sweep_and_random_postures_converge_at_default_settings(arm26):
+    """The dynamic nodes of a wrapping span are at least MIN_NODE_SPACING apart: with
+    0.9 mm over TRIlongglen (45 nodes in TRIlong's shoulder span) 21 of these 151
+    shoulder postures and 682 of 2,000 random ones stopped at the iteration cap. Each
+    posture is reached from a reset, so each solve stands alone."""
+    _, spec = arm26
+    sc = Scene(spec)
+    for deg in range(-60, 91):
+        sc.reset()
+        res = sc.update({"r_shoulder_elev": math.radians(deg)}, meshes=False)
+        assert res.converged, (deg, {m.name: res[m.name].residual for m in spec.muscles})
+    from muscle_ros.bench.volumes import random_postures
+    postures = random_postures(sc, 300, seed=7)
+    stuck = 0
+    for q in postures:
+        sc.reset()
+        stuck += not sc.update(dict(zip(sc.joint_names, q)), meshes=False).converged
+    # measured: 24 of 2,000 (all TRIlong, shoulder extension beyond -67 deg)
+    assert stuck <= 0.03 * len(postures), stuck
+
 def _reach(sc, target, steps=40):
     sc.update({k: 0.0 for k in target})
     for f in np.linspace(0.0, 1.0, steps):

@@ -98,6 +98,12 @@ WRAP_REACH = 0.005
 #: fraction of the object's smallest radius: 0.3, about 17 degrees of arc per segment)
 #: and elsewhere on the span (radii); at most MAX_WRAP_NODES per span.
 NODE_SPACING_NEAR, NODE_SPACING_FAR = 0.3, 3.0
+#: ... but never closer than this (m). A dense chain over a small object converges badly:
+#: arm26's TRIlong got 45 dynamic nodes 0.9 mm apart over the 3 mm TRIlongglen cylinder,
+#: and 21 of the 151 shoulder-sweep updates stopped at the iteration cap (residual up to
+#: 1.86); 3 mm apart (16 nodes), none do, and no muscle's worst length error against
+#: OpenSim moves by more than 0.2 mm (doc/osim.md).
+MIN_NODE_SPACING = 0.0065
 MAX_WRAP_NODES = 40
 MIN_NEAR_NODES = 6
 #: Points per chord where the reach of a wrap object is sampled.
@@ -913,7 +919,8 @@ def _node_parameters(near: np.ndarray, length: float, radius: float) -> np.ndarr
         t0, t1 = 0.0, 1.0
     else:
         t0, t1 = ts[max(idx[0] - 1, 0)], ts[min(idx[-1] + 1, len(ts) - 1)]
-    n_near = max(MIN_NEAR_NODES, math.ceil((t1 - t0) * length / (NODE_SPACING_NEAR * radius)))
+    near_spacing = max(NODE_SPACING_NEAR * radius, MIN_NODE_SPACING)
+    n_near = max(MIN_NEAR_NODES, math.ceil((t1 - t0) * length / near_spacing))
     n_before = math.ceil(t0 * length / (NODE_SPACING_FAR * radius))
     n_after = math.ceil((1 - t1) * length / (NODE_SPACING_FAR * radius))
     total = n_near + n_before + n_after
