@@ -406,6 +406,22 @@ def test_a_quadrant_becomes_the_fields_side(quadrant, side):
         assert res.converged and np.isfinite(node_positions(res, "flexor")).all()
 
 
+
+@pytest.mark.parametrize("quadrant", ["z", "-z"])
+def test_a_cylinder_quadrant_along_its_axis_is_refused_as_a_side_at_import(quadrant):
+    """A capsule cannot be cut across z (its distance does not depend on z): with
+    ``quadrants="side"`` the import refuses, naming the wrap object and its line, rather
+    than writing a scene that fails at load; the default keeps the quadrant as a start."""
+    pts = [point("O", "upper", "0.03 -0.1 0"), point("I", "lower", "0.03 -0.08 0")]
+    xml = (f"<WrapCylinder name='pin'><translation>0 -0.3 0</translation>"
+           f"<quadrant>{quadrant}</quadrant><radius>0.02</radius><length>0.04</length>"
+           "</WrapCylinder>")
+    text = model(muscles=muscle(points=pts, wraps=pathwrap("pin")), upper_wraps=xml)
+    with pytest.raises(OsimError, match=r"WrapCylinder 'pin': quadrant -?z runs along") as err:
+        import_osim_text(text, axes="opensim", quadrants="side")
+    assert err.value.line is not None
+    assert compiled(text, axes="opensim")[1].fields[0].side == "all"
+
 def test_a_wrap_range_limits_dynamic_nodes_to_its_spans():
     xml = ("<WrapSphere name='obj'><translation>0 -0.3 0</translation>"
            "<radius>0.02</radius></WrapSphere>")

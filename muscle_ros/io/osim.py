@@ -1011,6 +1011,11 @@ def _build(doc, m: _Model, axes: str, margin: str, quadrants: str) -> dict:
     for wname, w in m.wraps.items():
         if wname not in used_by:
             continue
+        if quadrants == "side" and w.type == "WrapCylinder" and w.quadrant.endswith("z"):
+            # the capsule's distance does not depend on z: no side along the axis
+            raise doc.error(f"WrapCylinder '{w.name}': quadrant {w.quadrant} runs along the "
+                            "cylinder's axis, which a one-sided field cannot cut (sides "
+                            "+x, -x, +y, -y); import with --quadrants start", w.element)
         fields_doc.append(_field_doc(w, wrap_frame(w, bone_rest[bidx[w.body]]), used_by[wname],
                                      margin, quadrants))
     skeleton = {"bones": bones, "joints": [_joint_doc(j) for j in sjoints]}
