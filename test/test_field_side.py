@@ -271,3 +271,33 @@ def test_random_jumps_converge_and_stay_finite(shape, mode):
             rad = np.linalg.norm(p[:, :2] if shape == "capsule" else p, axis=1)
             allowed = p[:, 1] > 0.1 * R
             assert (rad[allowed] >= R - 5e-4).all(), q
+
+
+@pytest.mark.parametrize("shape", ["ellipsoid", "capsule"])
+def test_the_documented_limit_near_the_cut_plane_still_holds(shape):
+    """doc/scene_format.md's known limit, measured here so the page stays true: the
+    line of test_random_jumps_converge_and_stay_finite authored 5 mm off the centre
+    instead of 12 mm. Quasi-static from the allowed side every update converges; from
+    behind the cut plane a few stop just above the tolerance; dynamic, a large share stop
+    at the cap from either side (17-18 of 40 measured). Flagged, never non-finite. When
+    the solver improves, this fails: update the page."""
+    def run(y0, mode):
+        doc = scene_doc("+y", shape, y0=y0)
+        doc["solver"] = {"mode": mode}
+        sc = Scene.from_yaml(yaml.safe_dump(doc))
+        rng = np.random.default_rng(11)
+        stuck, worst, t = 0, 0.0, 0.0
+        for q in rng.uniform(-1.2, 1.2, 40):
+            t += 1 / 30
+            r = sc.update({"j": float(q)}, t=t)
+            assert np.isfinite(r["m"].nodes).all() and np.isfinite(r.residual)
+            assert r.converged == (r.residual <= sc.options.tolerance)
+            stuck += not r.converged
+            worst = max(worst, r.residual)
+        return stuck, worst
+    assert run(0.005, "quasi_static")[0] == 0
+    stuck, worst = run(-0.005, "quasi_static")
+    assert 0 < stuck <= 4 and worst < 1e-3          # the tolerance is 1e-4
+    for y0 in (0.005, -0.005):
+        stuck, worst = run(y0, "dynamic")
+        assert 10 <= stuck <= 25 and worst < 5.0, (y0, stuck, worst)
