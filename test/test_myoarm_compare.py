@@ -127,6 +127,7 @@ def test_the_comparison_runs_against_myoarm():
     assert "sternoclavicular_r2_r" in report["girdle_joints_following_shoulder_elv_r"]
     for s in (elbow, abd):
         assert s["shoulder_residual_deg"] < 1e-3           # orientations matched
+        assert s["shoulder_residual_girdle_frozen_deg"] < 1e-3   # and so with the girdle at rest
         assert s["nonfinite_updates"] == 0
         for key in ("worst_length_error_m", "worst_moment_arm_error_m",
                     "worst_length_error_girdle_frozen_m", "seconds_per_posture"):

@@ -245,16 +245,26 @@ class MyoArmPosture:
         d.qpos[:] = self.model.qpos0
         d.qpos[self.shoulder_adr] = x
         self._couple(d.qpos, "follow")
+        return self._humerus_at(d.qpos)
+
+    def _humerus_at(self, qpos: np.ndarray) -> np.ndarray:
+        """The humerus orientation (3, 3) relative to the reference body at ``qpos``."""
+        d = self.data
+        if d.qpos is not qpos:
+            d.qpos[:] = qpos
         self.mj.mj_kinematics(self.model, d)
         return (d.xmat[self.reference].reshape(3, 3).T @ d.xmat[self.body].reshape(3, 3))
+
+    def _target(self, q: dict) -> np.ndarray:
+        """The scene's humerus orientation at ``q`` in MuJoCo's axes (3, 3)."""
+        return self.axes.T @ self.scene_shoulder.rotation(q) @ self.axes
 
     def solve_shoulder(self, q: dict) -> tuple[np.ndarray, float]:
         """The MuJoCo shoulder coordinates (3,) rad for scene joints ``q`` and the residual
         angle (rad) between the two humerus orientations."""
         from scipy.optimize import least_squares
 
-        r_scene = self.scene_shoulder.rotation(q)
-        target = self.axes.T @ r_scene @ self.axes        # in MuJoCo's axes
+        target = self._target(q)
         lo, hi = self.bounds[:, 0], self.bounds[:, 1]
         seeds = [] if self._guess is None else [self._guess]
         # elevation = angle between the humeral long axes; the plane from where it points
@@ -276,13 +286,20 @@ class MyoArmPosture:
 
     def qpos(self, q: dict, girdle: str = "follow") -> tuple[np.ndarray, float]:
         """MuJoCo qpos (nq,) for scene joints ``q`` (name -> rad, the others zero) and the
-        shoulder's residual angle (rad)."""
+        shoulder's residual angle (rad): the angle between the humerus orientation at this
+        qpos, girdle as asked, and the scene's. The shoulder coordinates are solved with
+        the girdle following; with ``girdle="frozen"`` the residual checks that holding
+        the girdle at rest leaves the humerus where the scene has it (MyoArm's girdle
+        joints do not move the humerus relative to the reference body: measured 0)."""
         out = self.model.qpos0.copy()
         for name, (adr, off) in self.joint_adr.items():
             out[adr] = q.get(name, 0.0) + off
         shoulder, residual = self.solve_shoulder(q)
         out[self.shoulder_adr] = shoulder
         self._couple(out, girdle)
+        if girdle != "follow":
+            rel = self._humerus_at(out.copy()).T @ self._target(q)
+            residual = float(np.arccos(np.clip((np.trace(rel) - 1.0) / 2.0, -1.0, 1.0)))
         return out, residual
 
 
@@ -393,13 +410,14 @@ def compare(model_path: str | None = None, scene_path: str | None = None,
         deg = np.arange(lo, hi + 1e-9, step_deg)
         q = np.radians(deg)
         posture._guess = None
-        follow, frozen, residual = [], [], 0.0
+        follow, frozen, residual, residual_frozen = [], [], 0.0, 0.0
         for v in q:
             a, res = posture.qpos({joint: float(v)}, "follow")
-            b, _ = posture.qpos({joint: float(v)}, "frozen")
+            b, res_frozen = posture.qpos({joint: float(v)}, "frozen")
             follow.append(a)
             frozen.append(b)
             residual = max(residual, res)
+            residual_frozen = max(residual_frozen, res_frozen)
         follow, frozen = np.array(follow), np.array(frozen)
         ref = mujoco_lengths(full, follow, tendons)
         ref_frozen = mujoco_lengths(full, frozen, tendons)
@@ -422,6 +440,7 @@ def compare(model_path: str | None = None, scene_path: str | None = None,
             "mujoco_length_range_m": {m: [float(ref[:, i].min()), float(ref[:, i].max())]
                                       for i, m in enumerate(muscles)},
             "shoulder_residual_deg": float(np.degrees(residual)),
+            "shoulder_residual_girdle_frozen_deg": float(np.degrees(residual_frozen)),
             "unconverged_updates": int(unconverged.sum()), "nonfinite_updates": nonfinite,
             "seconds_per_posture": interleaved_costs(
                 "mujoco", mujoco_posture(reduced, follow, tendons), scene, joint, q, rounds),
@@ -453,7 +472,8 @@ def print_report(report: dict) -> None:
         t = s["seconds_per_posture"]
         print(f"{c} {s['range_deg'][0]:g}..{s['range_deg'][1]:g} deg: {s['postures']} "
               f"postures, {s['unconverged_updates']} unconverged, {s['nonfinite_updates']} "
-              f"non-finite, shoulder orientation residual {s['shoulder_residual_deg']:.1e} deg; "
+              f"non-finite, shoulder orientation residual {s['shoulder_residual_deg']:.1e} deg "
+              f"({s['shoulder_residual_girdle_frozen_deg']:.1e} with the girdle frozen); "
               f"per posture: MuJoCo {t['mujoco'] * 1e6:.0f} us, scene {t['scene'] * 1e6:.0f} us "
               f"with meshes, {t['scene_lines_only'] * 1e6:.0f} us lines only; ratio to MuJoCo "
               f"{t['scene_ratio']:.2f} with meshes, {t['scene_lines_only_ratio']:.2f} lines "
