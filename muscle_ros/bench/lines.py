@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import time
 
+import os
+
 import numpy as np
 
 from .. import synthetic
@@ -58,7 +60,7 @@ def run(scene_path: str, postures: int = 2000, quick: bool = False, muscles=None
     from ..scene import Scene
     scene = Scene.from_file(scene_path, muscles=muscles)
     mot = postures_for(scene, motion, postures)
-    out(f"scene {scene_path}: {describe(scene)}"
+    out(f"scene {os.path.relpath(scene_path)}: {describe(scene)}"
         + (f" (muscles {', '.join(muscles)})" if muscles else ""))
     update_costs(scene, mot[: min(50, postures)])           # warm up (compiles)
     scene.reset()

@@ -10,7 +10,9 @@ Sections, each a thin driver over the existing stage modules:
 * cost against error for node count, solver tolerance and wrap margin (field
   influence) against exact geodesics (:mod:`.accuracy` sweeps, each update timed);
 * against OpenSim (:mod:`.osim_compare`) only when ``opensim`` is installed and a
-  model is given; otherwise the report says it was not measured;
+  model is given, and the bundled scene's MyoArm muscles against MuJoCo's MyoArm
+  (:mod:`.myoarm_compare`) only when ``mujoco`` and ``myo-sim`` are; otherwise the
+  report says it was not measured;
 * mesh resolution (:mod:`.lod`: surface deviation and volume against a fine mesh) and
   the contraction rule (volume error, :func:`.mesh.volume_table`);
 * the dynamic mode's time step: node trajectories against a fine-step reference;
@@ -242,7 +244,25 @@ def peer_figures(osim_model: str | None, quick: bool, log) -> dict:
     measured only when installed."""
     res = {"opensim": {"installed": _installed("opensim")},
            "mujoco": {"installed": _installed("mujoco")}}
-    log(f"  installed: opensim {res['opensim']['installed']}, mujoco {res['mujoco']['installed']}")
+    if res["mujoco"]["installed"]:
+        res["mujoco"]["myo_sim"] = _installed("myo_sim")
+    log(f"  installed: opensim {res['opensim']['installed']}, mujoco "
+        f"{res['mujoco']['installed']}, myo-sim {res['mujoco'].get('myo_sim', False)}")
+    if res["mujoco"].get("myo_sim"):
+        # the bundled scene's MyoArm muscles against MuJoCo's MyoArm (.myoarm_compare)
+        from . import myoarm_compare
+        rep = myoarm_compare.compare(step_deg=5.0 if quick else 2.0)
+        log(json.dumps(_clean(rep["sweeps"]), indent=1))
+        res["mujoco"]["model"] = rep["model"]
+        res["mujoco"]["muscles"] = rep["muscles"]
+        res["mujoco"]["sweeps"] = {
+            c: {key + "_mm": {m: 1e3 * v for m, v in s[key + "_m"].items()}
+                for key in ("worst_length_error", "worst_moment_arm_error",
+                            "worst_length_error_girdle_frozen",
+                            "worst_moment_arm_error_girdle_frozen")}
+            | {"unconverged_updates": s["unconverged_updates"],
+               "seconds_per_posture": s["seconds_per_posture"]}
+            for c, s in rep["sweeps"].items()}
     if res["opensim"]["installed"] and osim_model:
         from . import osim_compare
         rep = osim_compare.compare(osim_model, step_deg=5.0 if quick else 1.0)
@@ -261,6 +281,21 @@ def peer_figures(osim_model: str | None, quick: bool, log) -> dict:
 # ----------------------------------------------------------------------------
 # Output
 # ----------------------------------------------------------------------------
+def _cost_table(label: str, key: str, sweeps: dict) -> list:
+    """Markdown lines: the peer's and the scene's cost per posture per sweep (us) and
+    their ratios, all measured in alternating rounds of this run."""
+    rows = []
+    for c, s in sweeps.items():
+        t = s["seconds_per_posture"]
+        rows.append([c, f"{1e6 * t[key]:.0f}", f"{1e6 * t['scene']:.0f}",
+                     f"{1e6 * t['scene_lines_only']:.0f}", f"{t['scene_ratio']:.2f}",
+                     f"{t['scene_lines_only_ratio']:.2f}"])
+    return [f"Cost per posture (medians of {next(iter(sweeps.values()))['seconds_per_posture']['rounds']} "
+            "alternating rounds):", ""] + _table(
+        ["sweep", f"{label} us", "scene us, meshes", "scene us, lines only",
+         f"scene / {label}, meshes", f"scene / {label}, lines only"], rows)
+
+
 def _clean(x):
     """JSON-ready copy: numpy scalars to Python, non-finite floats refused."""
     if isinstance(x, dict):
@@ -494,14 +529,32 @@ def _markdown(f: dict, plots: dict) -> str:
         for c, s in osim["sweeps"].items():
             for m, e in s["worst_length_error_mm"].items():
                 rws.append([c, m, f"{e:+.2f}", f"{s['worst_moment_arm_error_mm'][m]:+.2f}"])
-        md += [f"OpenSim model {osim['model']}, measured in this run:", ""]
+        md += [f"OpenSim model {osim['model']} imported with the defaults, against OpenSim "
+               "itself, measured in this run:", ""]
         md += _table(["sweep", "muscle", "worst length error mm", "worst moment-arm error mm"],
                      rws)
-        for c, s in osim["sweeps"].items():
-            md += [f"Cost per posture, {c}: {json.dumps(_clean(s['seconds_per_posture']))}", ""]
-    md += [("MuJoCo: installed, but this report has no MuJoCo model to compare; not measured."
-            if pe["mujoco"]["installed"] else
-            "MuJoCo: not installed; not measured."), ""]
+        md += _cost_table("OpenSim", "opensim", osim["sweeps"])
+    mj = pe["mujoco"]
+    if not mj["installed"]:
+        md += ["MuJoCo: not installed (`pip install mujoco myo-sim`); not measured.", ""]
+    elif "sweeps" not in mj:
+        md += ["MuJoCo: installed, but not myo-sim, whose MyoArm the bundled scene is "
+               "compared with (`pip install myo-sim`); not measured.", ""]
+    else:
+        rws = []
+        for c, s in mj["sweeps"].items():
+            for m, e in s["worst_length_error_mm"].items():
+                rws.append([c, f"{m} ({mj['muscles'][m]})", f"{e:+.2f}",
+                            f"{s['worst_moment_arm_error_mm'][m]:+.2f}",
+                            f"{s['worst_length_error_girdle_frozen_mm'][m]:+.2f}",
+                            f"{s['worst_moment_arm_error_girdle_frozen_mm'][m]:+.2f}"])
+        md += [f"MuJoCo's MyoArm ({mj['model']}) against the bundled scene's MyoArm muscles "
+               "(`python -m muscle_ros.bench.myoarm_compare`), measured in this run; "
+               "'girdle frozen': MyoArm with its shoulder girdle held at rest, as the scene "
+               "moves:", ""]
+        md += _table(["sweep", "muscle (MyoArm tendon)", "length mm", "moment arm mm",
+                      "length mm, girdle frozen", "moment arm mm, girdle frozen"], rws)
+        md += _cost_table("MuJoCo", "mujoco", mj["sweeps"])
 
     md += ["## Mesh resolution and contraction rule", ""]
     md += _table(["lod", "vertices", "MB a marker set", "update + encode ms", "surface max mm",
