@@ -326,3 +326,26 @@ def test_every_update_reaches_the_default_tolerance(shape, sweeps):
     sw = sweeps[shape, DEFAULT_NODES]
     assert sw.converged == len(sw.error), \
         f"{shape}: residuals {sw.residual.tolist()}, iterations {sw.iterations.tolist()}"
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_thick_bands_start_near_the_obstacle_and_surface_wraps_stay_flat(shape, cases):
+    """Bands up to 4 mm (the bundled scene's): the authored start stays near the
+    obstacle (a band thicker than the end points' clearance used to push the first
+    inner node out to 1e14 m), every update converges, a band wrap's error grows with
+    its thickness and a surface wrap's stays within 0.01 % of its 20 um value."""
+    from muscle_ros.bench.accuracy import _initial_nodes
+    case = cases[shape]
+    size = float(np.max(case.radii[:2] if shape == "cylinder" else case.radii))
+    errors = {}
+    for h in (2e-5, 2e-3, 4e-3):
+        x = _initial_nodes(case, DEFAULT_NODES, h)
+        assert np.linalg.norm(x[:, :2] if shape == "cylinder" else x, axis=1).max() < 2 * size
+        for wrap in ("band", "surface"):
+            sw = run_sweep(shape, DEFAULT_NODES, influence=h, case=case, wrap=wrap,
+                           wraps_deg=WRAPS_DEG[::2])
+            assert sw.converged == len(sw.error), (h, wrap)
+            errors[h, wrap] = float(np.abs(sw.error).max())
+    assert errors[2e-5, "band"] < errors[2e-3, "band"] < errors[4e-3, "band"]
+    for h in (2e-3, 4e-3):
+        assert abs(errors[h, "surface"] - errors[2e-5, "surface"]) < 1e-4

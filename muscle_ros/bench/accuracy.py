@@ -457,14 +457,23 @@ def _initial_nodes(case: WrapCase, n_nodes: int, influence: float) -> np.ndarray
     q, radial = _scaled(case, x)
     smallest = case.radii[0] if case.shape == "cylinder" else case.radii.min()
     target = 1.0 + 1.5 * influence / smallest
+    # a segment from an end point cannot clear more than that end point does: with a
+    # band thicker than the end's clearance, pushing its inner node could never satisfy
+    # it and multiplied the node out to 1e14 m
+    ends = (float(np.linalg.norm(q[0] * radial)), float(np.linalg.norm(q[-1] * radial)))
     for _ in range(500):
         moved = False
         for i in range(n_nodes - 1):
             rho = _segment_min_norm(q[i] * radial, q[i + 1] * radial)
-            if rho < target:
+            goal = target
+            if i == 0:
+                goal = min(goal, ends[0])
+            if i == n_nodes - 2:
+                goal = min(goal, ends[1])
+            if rho < goal * (1.0 - 1e-12):
                 for j in (i, i + 1):
                     if 0 < j < n_nodes - 1:
-                        q[j] = np.where(radial > 0, q[j] * (target / rho), q[j])
+                        q[j] = np.where(radial > 0, q[j] * (goal / rho), q[j])
                         moved = True
         if not moved:
             break
@@ -502,7 +511,9 @@ def wrap_scene_yaml(shape: str, n_nodes: int, *, strength: float = 1e6,
     case = case or wrap_case(shape)
     if case.shape != shape:
         raise ValueError(f"shape '{shape}' does not match the case's shape '{case.shape}'")
-    x = _initial_nodes(case, n_nodes, influence)
+    # a surface wrap's band lies inside the surface: the start need only clear the
+    # surface (as test_field_surface starts it), not the band
+    x = _initial_nodes(case, n_nodes, influence if wrap == "band" else min(influence, 1e-4))
     if tilt:
         x[1:-1, 2] += tilt * np.sin(np.linspace(0, math.pi, n_nodes)[1:-1])
     return obstacle_scene_yaml(shape, case.centre, case.radii, x, strength=strength,

@@ -43,7 +43,7 @@ from ..model.options import Options
 #: for both wraps (``band``, ``surface``) and up to 1 mm (from 2 mm the accuracy
 #: scenes' authored start, pushed 1.5 influences out of the obstacle, is no longer on
 #: the path: both wraps then miss by several per cent)
-INFLUENCES = (5e-6, 1e-5, 2e-5, 5e-5, 1e-4, 1e-3)
+INFLUENCES = (5e-6, 1e-5, 2e-5, 5e-5, 1e-4, 1e-3, 2e-3, 4e-3)
 DEFAULT_INFLUENCE = 2e-5
 #: dynamic-mode internal steps (s) compared with :data:`REFERENCE_TIME_STEP`
 TIME_STEPS = (1e-2, 5e-3, 2e-3, 1e-3, 5e-4)
