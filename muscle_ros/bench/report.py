@@ -40,9 +40,8 @@ from .. import synthetic
 from ..model.options import Options
 
 #: wrap margins (field influence, m) swept at the accuracy bench's default node count,
-#: for both wraps (``band``, ``surface``) and up to 1 mm (from 2 mm the accuracy
-#: scenes' authored start, pushed 1.5 influences out of the obstacle, is no longer on
-#: the path: both wraps then miss by several per cent)
+#: for both wraps (``band``, ``surface``), up to the bundled scene's 4 mm bands (a band
+#: wrap's end points, 7 % of the radius out, then lie inside its band)
 INFLUENCES = (5e-6, 1e-5, 2e-5, 5e-5, 1e-4, 1e-3, 2e-3, 4e-3)
 DEFAULT_INFLUENCE = 2e-5
 #: dynamic-mode internal steps (s) compared with :data:`REFERENCE_TIME_STEP`
