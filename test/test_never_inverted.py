@@ -68,9 +68,12 @@ def test_no_segment_collapses(figures, muscle):
 
 
 # biceps_long: from about 75 deg of flexion the humerus brings its groove point P3 within
-# a few mm of its scapular point P2, and the line, bound at both as OpenSim's path is,
-# turns back on itself there by 100-176 deg; a fold that sharp turns the inner side of
-# any tube bound to the line inside out. It is the path's geometry, not the mesh's.
+# a few mm of its scapular point P2, and the line, bound at both as OpenSim's path is
+# (it matches OpenSim's BIClong within 0.83 mm from 60 to 180 deg of elevation), turns
+# back on itself there by 100-176 deg, over segments of 1-7 mm. The two-plane binding of
+# the mesh cannot follow such a fold: a ring in a node's bisecting plane reaches about
+# its radius back along a short segment, and the frame-carried axial offsets throw the
+# ring centres sideways (doc/arm_scene.md, "The biceps_long fold").
 _LINE_FOLDS = {"biceps_long"}
 
 
