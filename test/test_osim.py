@@ -670,7 +670,8 @@ def test_arm26_elbow_sweep_converges_with_finite_numbers(arm26):
 
 @needs_arm26
 def test_arm26_shoulder_sweep_and_random_postures_converge_at_default_settings(arm26):
-    """The dynamic nodes of a wrapping span are at least MIN_NODE_SPACING apart: with
+    """The near dynamic nodes of a wrapping span are at least MIN_NODE_SPACING apart
+    (where MIN_NEAR_NODES allows): with
     0.9 mm over TRIlongglen (45 nodes in TRIlong's shoulder span) 21 of these 151
     shoulder postures and 682 of 2,000 random ones stopped at the iteration cap. Each
     posture is reached from a reset, so each solve stands alone."""

@@ -445,6 +445,10 @@ def _unscaled(case: WrapCase, q):
     return case.centre + q * case.radii
 
 
+#: m: a surface wrap's authored start clears the surface by 1.5 x this (any band)
+SURFACE_START = 1e-4
+
+
 def _initial_nodes(case: WrapCase, n_nodes: int, influence: float) -> np.ndarray:
     """``n_nodes`` points (m) at equal arc length along the exact rest path, the inner
     ones pushed outward (radially in scaled space) until every segment clears the
@@ -511,9 +515,10 @@ def wrap_scene_yaml(shape: str, n_nodes: int, *, strength: float = 1e6,
     case = case or wrap_case(shape)
     if case.shape != shape:
         raise ValueError(f"shape '{shape}' does not match the case's shape '{case.shape}'")
-    # a surface wrap's band lies inside the surface: the start need only clear the
-    # surface (as test_field_surface starts it), not the band
-    x = _initial_nodes(case, n_nodes, influence if wrap == "band" else min(influence, 1e-4))
+    # a surface wrap's band lies inside the surface: its start clears the surface by the
+    # same 0.15 mm whatever the band (as test_field_surface starts it), so that its rows
+    # differ by the band alone
+    x = _initial_nodes(case, n_nodes, influence if wrap == "band" else SURFACE_START)
     if tilt:
         x[1:-1, 2] += tilt * np.sin(np.linspace(0, math.pi, n_nodes)[1:-1])
     return obstacle_scene_yaml(shape, case.centre, case.radii, x, strength=strength,

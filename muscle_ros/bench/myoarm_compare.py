@@ -250,8 +250,7 @@ class MyoArmPosture:
     def _humerus_at(self, qpos: np.ndarray) -> np.ndarray:
         """The humerus orientation (3, 3) relative to the reference body at ``qpos``."""
         d = self.data
-        if d.qpos is not qpos:
-            d.qpos[:] = qpos
+        d.qpos[:] = qpos
         self.mj.mj_kinematics(self.model, d)
         return (d.xmat[self.reference].reshape(3, 3).T @ d.xmat[self.body].reshape(3, 3))
 
@@ -290,7 +289,8 @@ class MyoArmPosture:
         qpos, girdle as asked, and the scene's. The shoulder coordinates are solved with
         the girdle following; with ``girdle="frozen"`` the residual checks that holding
         the girdle at rest leaves the humerus where the scene has it (MyoArm's girdle
-        joints do not move the humerus relative to the reference body: measured 0)."""
+        joints do not turn the humerus relative to the reference body: measured below
+        1e-5 deg, the solve's own residual)."""
         out = self.model.qpos0.copy()
         for name, (adr, off) in self.joint_adr.items():
             out[adr] = q.get(name, 0.0) + off
@@ -298,7 +298,7 @@ class MyoArmPosture:
         out[self.shoulder_adr] = shoulder
         self._couple(out, girdle)
         if girdle != "follow":
-            rel = self._humerus_at(out.copy()).T @ self._target(q)
+            rel = self._humerus_at(out).T @ self._target(q)
             residual = float(np.arccos(np.clip((np.trace(rel) - 1.0) / 2.0, -1.0, 1.0)))
         return out, residual
 

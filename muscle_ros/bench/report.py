@@ -94,6 +94,7 @@ def geodesic_figures(quick: bool, log) -> dict:
     def row(s, sweep_kw=None, **extra):
         return dict(extra, shape=s.shape, worst_abs_error_pct=100 * abs(s.worst_error),
                     mean_error_pct=100 * s.mean_error, median_iterations=s.median_iterations,
+                    converged_updates=s.converged, updates=len(s.error),
                     median_update_us=cost_us(s, **(sweep_kw or {})))
     res = {"default_nodes": A.DEFAULT_NODES, "default_tolerance": Options().tolerance,
            "default_influence_m": DEFAULT_INFLUENCE,
@@ -250,7 +251,13 @@ def peer_figures(osim_model: str | None, quick: bool, log) -> dict:
     if res["mujoco"].get("myo_sim"):
         # the bundled scene's MyoArm muscles against MuJoCo's MyoArm (.myoarm_compare)
         from . import myoarm_compare
-        rep = myoarm_compare.compare(step_deg=5.0 if quick else 2.0)
+        try:
+            rep = myoarm_compare.compare(step_deg=5.0 if quick else 2.0)
+        except (Exception, SystemExit) as exc:        # noqa: BLE001 -- a peer's failure
+            # is reported, the rest of the report still measured
+            res["mujoco"]["error"] = f"{type(exc).__name__}: {str(exc)[:300]}"
+            log(f"  MyoArm comparison failed: {res['mujoco']['error']}")
+            return res
         log(json.dumps(_clean(rep["sweeps"]), indent=1))
         res["mujoco"]["model"] = rep["model"]
         res["mujoco"]["muscles"] = rep["muscles"]
@@ -497,21 +504,28 @@ def _markdown(f: dict, plots: dict) -> str:
            f"the least median update time over {g['cost_repeats']} runs of the sweep. "
            f"Defaults: {g['default_nodes']} nodes, tolerance {g['default_tolerance']:g}, "
            f"influence {g['default_influence_m']:g} m.", ""]
-    md += _table(["shape", "nodes", "worst error %", "median update us", "median iterations"],
+    md += ["Every error counts every update of its sweep; `converged` says how many of them "
+           "reached the solver's tolerance (the others stopped at its iteration cap).", ""]
+    md += _table(["shape", "nodes", "worst error %", "median update us", "median iterations",
+                  "converged"],
                  [[r["shape"], r["nodes"], f"{r['worst_abs_error_pct']:.4f}",
-                   f"{r['median_update_us']:.1f}", f"{r['median_iterations']:.0f}"]
+                   f"{r['median_update_us']:.1f}", f"{r['median_iterations']:.0f}",
+                   f"{r['converged_updates']}/{r['updates']}"]
                   for r in g["nodes"]])
     md += _table(["shape", "tolerance", "worst error %", "|dL|/L vs 1e-10 reference",
-                  "median update us"],
+                  "median update us", "converged"],
                  [[r["shape"], f"{r['tolerance']:g}", f"{r['worst_abs_error_pct']:.4f}",
-                   f"{r['length_vs_reference']:.1e}", f"{r['median_update_us']:.1f}"]
+                   f"{r['length_vs_reference']:.1e}", f"{r['median_update_us']:.1f}",
+                   f"{r['converged_updates']}/{r['updates']}"]
                   for r in g["tolerance"]])
     md += ["Wrap margin: `wrap: band` (the default) rests the line about one influence "
            "outside the geometry; `wrap: surface` puts the band inside it, so the error "
            "should not grow with the influence.", ""]
-    md += _table(["shape", "wrap", "influence m", "worst error %", "median update us"],
+    md += _table(["shape", "wrap", "influence m", "worst error %", "median update us",
+                  "converged"],
                  [[r["shape"], r["wrap"], f"{r['influence_m']:g}",
-                   f"{r['worst_abs_error_pct']:.4f}", f"{r['median_update_us']:.1f}"]
+                   f"{r['worst_abs_error_pct']:.4f}", f"{r['median_update_us']:.1f}",
+                   f"{r['converged_updates']}/{r['updates']}"]
                   for r in g["influence"]])
     for name in ("geodesic_nodes.png", "geodesic_tolerance.png", "geodesic_influence.png"):
         md += [f"![{plots[name]}]({name})", ""]
@@ -536,6 +550,8 @@ def _markdown(f: dict, plots: dict) -> str:
     mj = pe["mujoco"]
     if not mj["installed"]:
         md += ["MuJoCo: not installed (`pip install mujoco myo-sim`); not measured.", ""]
+    elif "error" in mj:
+        md += [f"MuJoCo: the MyoArm comparison failed ({mj['error']}); not measured.", ""]
     elif "sweeps" not in mj:
         md += ["MuJoCo: installed, but not myo-sim, whose MyoArm the bundled scene is "
                "compared with (`pip install myo-sim`); not measured.", ""]
@@ -549,8 +565,12 @@ def _markdown(f: dict, plots: dict) -> str:
                             f"{s['worst_moment_arm_error_girdle_frozen_mm'][m]:+.2f}"])
         md += [f"MuJoCo's MyoArm ({mj['model']}) against the bundled scene's MyoArm muscles "
                "(`python -m muscle_ros.bench.myoarm_compare`), measured in this run; "
-               "'girdle frozen': MyoArm with its shoulder girdle held at rest, as the scene "
-               "moves:", ""]
+               "'girdle frozen': MyoArm with its shoulder girdle held at rest, since the "
+               "scene's girdle is fixed (the fair comparison of the paths; the other "
+               "columns include what the fixed girdle costs). doc/arm_scene.md says which "
+               "muscles were rebuilt to MyoArm's paths (brachioradialis, deltoid_anterior, "
+               "pectoralis_major) and which were not (deltoid_middle, deltoid_posterior):",
+               ""]
         md += _table(["sweep", "muscle (MyoArm tendon)", "length mm", "moment arm mm",
                       "length mm, girdle frozen", "moment arm mm, girdle frozen"], rws)
         md += _cost_table("MuJoCo", "mujoco", mj["sweeps"])

@@ -95,14 +95,18 @@ WRAP_STRENGTH = 3.0e4
 #: object's surface at some sampled posture.
 WRAP_REACH = 0.005
 #: Spacing of the dynamic nodes of a wrapping span where an object can reach it (a
-#: fraction of the object's smallest radius: 0.3, about 17 degrees of arc per segment)
-#: and elsewhere on the span (radii); at most MAX_WRAP_NODES per span.
+#: fraction of the object's smallest radius: 0.3, about 17 degrees of arc per segment
+#: over objects of 21.7 mm radius and more) and elsewhere on the span (radii); at most
+#: MAX_WRAP_NODES per span, at least MIN_NEAR_NODES where an object can reach.
 NODE_SPACING_NEAR, NODE_SPACING_FAR = 0.3, 3.0
-#: ... but never closer than this (m). A dense chain over a small object converges badly:
-#: arm26's TRIlong got 45 dynamic nodes 0.9 mm apart over the 3 mm TRIlongglen cylinder,
-#: and 21 of the 151 shoulder-sweep updates stopped at the iteration cap (residual up to
-#: 1.86); 3 mm apart (16 nodes), none do, and no muscle's worst length error against
-#: OpenSim moves by more than 0.2 mm (doc/osim.md).
+#: ... but near nodes no closer than this (m), unless MIN_NEAR_NODES asks for more on a
+#: short reach. A dense chain over a small object converges badly: arm26's TRIlong got
+#: 45 dynamic nodes 0.9 mm apart over the 3 mm TRIlongglen cylinder, and 21 of the 151
+#: shoulder-sweep updates stopped at the iteration cap (residual up to 1.86); 6.5 mm
+#: apart (18 nodes in that span, about 124 degrees of that cylinder's arc per segment)
+#: none do, and no worst error against OpenSim moves by more than 0.05 mm; 3 and 5 mm
+#: left 13 and 2 unconverged (doc/osim.md). Tuned on arm26 alone: over another model's
+#: small objects it may coarsen a wrap; check its errors with bench/osim_compare.
 MIN_NODE_SPACING = 0.0065
 MAX_WRAP_NODES = 40
 MIN_NEAR_NODES = 6
