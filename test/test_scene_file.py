@@ -519,7 +519,7 @@ BICEPS_SEGMENTS_3 = "segments: [{tendon: true}, {}, {tendon: true}]\n"
          "missing required key 'nodes'", id="muscle-missing-nodes"),
     case(scene(SKELETON, muscles(BICEPS.replace("nodes:", "node:"), BRACHIALIS)), f"{M0}.node",
          "unknown_key", "unknown key 'node'", "did you mean 'nodes'?",
-         "(allowed: name, nodes, segments, node_mass, pretension, belly, tendon, mesh, range)",
+         "(allowed: name, nodes, segments, node_mass, pretension, drag, belly, tendon, mesh, range)",
          total=2, id="muscle-unknown-key"),
     case(scene(SKELETON, muscles(BICEPS, "name: 7\nnodes: []\n")), "muscles[1].name", "type",
          "expected a non-empty string", "found int 7", total=2, id="muscle-name-not-a-string"),

@@ -46,6 +46,8 @@ MAX_ANGLE = 1.0e3
 MAX_STIFFNESS = 1.0e9
 #: Largest pretension (in units of the belly EA).
 MAX_PRETENSION = 1.0e3
+#: Largest drag (N s/m) on a dynamic node's velocity.
+MAX_DRAG = 1.0e6
 #: Largest component (m/s^2) of gravity.
 MAX_GRAVITY = 1.0e3
 #: Smallest length of an axis before normalisation.
@@ -478,8 +480,8 @@ def _check_tree(r: _Reader, spec: SkeletonSpec, path: str):
                   f"joint '{j.mimic}' is itself a mimic; chained mimics are not supported", "structure")
 
 
-MUSCLE_KEYS = ("name", "nodes", "segments", "node_mass", "pretension", "belly", "tendon",
-               "mesh", "range")
+MUSCLE_KEYS = ("name", "nodes", "segments", "node_mass", "pretension", "drag", "belly",
+               "tendon", "mesh", "range")
 NODE_KEYS = ("position", "bone", "bones", "dynamic", "anchor")
 SEGMENT_KEYS = ("stiffness", "damping", "tendon")
 MESH_KEYS = ("profile", "file", "belly_radius", "tendon_radius", "rings", "sides",
@@ -536,6 +538,8 @@ def read_muscle(r: _Reader, doc, path, bones, base_dir) -> MuscleSpec | None:
             segs.append(SegmentSpec(k if k is not None else base[0],
                                     c if c is not None else base[1], is_tendon))
     mass = r.number(_get(m, "node_mass"), f"{path}.node_mass", default=0.01, positive=True)
+    drag = r.number(_get(m, "drag"), f"{path}.drag", default=0.0, minimum=0.0,
+                    maximum=MAX_DRAG)
     pre = r.number(_get(m, "pretension"), f"{path}.pretension", default=1.0, minimum=0.0,
                    maximum=MAX_PRETENSION)
     mesh = _read_mesh(r, _get(m, "mesh"), f"{path}.mesh", base_dir)
@@ -555,11 +559,11 @@ def read_muscle(r: _Reader, doc, path, bones, base_dir) -> MuscleSpec | None:
                   "a segment needs a non-zero rest length", "value")
         if not any(n.dynamic for n in nodes) and len(nodes) > 2:
             pass  # a fully kinematic line is allowed (it is then only measured)
-    if _any_none(name, mass, pre, mesh, short, longer) or nodes_doc is None:
+    if _any_none(name, mass, pre, mesh, short, longer, drag) or nodes_doc is None:
         return None
     if len(nodes) != len(nodes_doc) or len(segs) != n_seg:
         return None
-    return MuscleSpec(name, nodes, segs, mass, pre, mesh, short, longer)
+    return MuscleSpec(name, nodes, segs, mass, pre, mesh, short, longer, drag)
 
 
 def _read_node(r, doc, path, bones, end) -> NodeSpec | None:

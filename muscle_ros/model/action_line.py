@@ -65,6 +65,8 @@ class LineModel:
     dynamic0 : (N,) bool           the scene's dynamic flags (run-time copy lives in the state)
     mass : (N,) float              kg
     anchor : (N,) float            N/m
+    drag : (N,) float or None      N s/m, viscous drag on each node's velocity (dynamic
+                                   mode; None: none)
     pair_node, pair_bone : (P,) int; pair_weight : (P,) float; pair_local : (P, 3) float (m,
                                    rest position in the bone's frame)
     seg_k, seg_c : (N-1,) float    N/m, N s/m (0 across muscle boundaries)
@@ -101,6 +103,7 @@ class LineModel:
     node_scale: np.ndarray
     gravity: np.ndarray
     fields: fieldmod.FieldSet
+    drag: np.ndarray | None = None
 
     @property
     def n_nodes(self) -> int:
@@ -119,7 +122,7 @@ def compile_lines(muscles, bone_index, bone_rest, gravity, field_specs) -> LineM
     from .transforms import apply, invert
 
     adr, num, node_muscle = [], [], []
-    dyn, mass, anchor, pos = [], [], [], []
+    dyn, mass, anchor, drag, pos = [], [], [], [], []
     pn, pb, pw = [], [], []
     k, c, rest, real, tendon = [], [], [], [], []
     tension = []
@@ -133,6 +136,7 @@ def compile_lines(muscles, bone_index, bone_rest, gravity, field_specs) -> LineM
             dyn.append(node.dynamic)
             mass.append(spec.node_mass)
             anchor.append(node.anchor)
+            drag.append(float(getattr(spec, "drag", 0.0)))
             pos.append(node.position)
             for bone, w in node.bones.items():
                 pn.append(start + i)
@@ -183,7 +187,7 @@ def compile_lines(muscles, bone_index, bone_rest, gravity, field_specs) -> LineM
         seg_real=np.array(real, dtype=bool), seg_tendon=np.array(tendon, dtype=bool),
         tension=tension, node_scale=np.maximum(tension[node_muscle], 1e-12),
         gravity=np.zeros(3) if gravity is None else np.asarray(gravity, dtype=np.float64),
-        fields=fset)
+        fields=fset, drag=np.array(drag, dtype=np.float64))
 
 
 def predicted_positions(model: LineModel, bone_T: np.ndarray) -> np.ndarray:

@@ -1086,7 +1086,7 @@ def line_update(
         # predefined behaviours (P node-bone pairs)
         pair_node, pair_bone, pair_weight, pair_local, rest_local,
         # chain (N nodes, N-1 segments, M muscles)
-        seg_k, seg_ell, seg_delta, seg_c, seg_real, rest_seg, mass, anchor, gravity,
+        seg_k, seg_ell, seg_delta, seg_c, seg_real, rest_seg, mass, anchor, drag, gravity,
         node_scale, adr, num, node_muscle, wraps,
         # fields (F fields, Q candidate field-segment pairs)
         f_bone, f_local, radii, shape, repel, strength, influence, scale, reach, minor,
@@ -1113,7 +1113,12 @@ def line_update(
         muscle has several equilibria);
     DYNAMIC_STEPS (2): ``n_steps`` backward-Euler steps of ``h`` s with the predefined
       positions interpolated linearly from ``pred_prev`` (0 steps: dynamic nodes stay
-      put).
+      put). ``drag`` (N,) N s/m resists each node's velocity, ``-drag v``: in a step it
+      adds ``drag / (2 h) |x - x_prev|^2`` to the inertia ``m / (2 h^2) |x - y|^2``, and
+      the two with gravity ``-m g . x`` are one quadratic of mass ``m + h drag`` about
+      ``(m y + h drag x_prev + h^2 m g) / (m + h drag)`` (the gradient and Hessian exact,
+      the energy off by a constant of the step), which is how the step is solved when
+      any drag is set (without, the arithmetic is the one before drag existed).
     Every solve is per muscle (:func:`_minimise`).
     Outputs (written): bones (B,4,4); x_out, v_out, pred_out (N,3); seg_len,
     elong (N-1,) (length over relaxed rest length); lengths (M,); res (M,) the
@@ -1157,12 +1162,25 @@ def line_update(
         u_prev = np.empty((max(n - 1, 0), 3))
         x0 = np.empty((n, 3))
         xs = np.empty((n, 3))
+        dragged = False
+        for i in range(n):
+            if drag[i] > 0.0:
+                dragged = True
+        m_step, g_step = mass, gravity
+        if dragged:                 # inertia, drag and gravity as one quadratic
+            m_step = np.empty(n)
+            for i in range(n):
+                m_step[i] = mass[i] + h * drag[i]
+            g_step = np.zeros(3)
         for step in range(1, n_steps + 1):
             a = step / n_steps
             for i in range(n):
                 for c in range(3):
                     p[i, c] = pred_prev[i, c] + (pred_out[i, c] - pred_prev[i, c]) * a
                     y[i, c] = xp[i, c] + h * vp[i, c]
+                    if dragged and m_step[i] > 0.0:
+                        y[i, c] = (mass[i] * y[i, c] + h * drag[i] * xp[i, c]
+                                   + h * h * mass[i] * gravity[c]) / m_step[i]
             for sgm in range(n - 1):
                 d0 = xp[sgm + 1, 0] - xp[sgm, 0]
                 d1 = xp[sgm + 1, 1] - xp[sgm, 1]
@@ -1176,7 +1194,7 @@ def line_update(
                 for c in range(3):
                     xs[i, c] = x0[i, c]
             iterations += _minimise(
-                xs, dynamic, p, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gravity, h, y,
+                xs, dynamic, p, seg_k, seg_ell, seg_delta, seg_c, m_step, anchor, g_step, h, y,
                 xp, u_prev, rot, centre, radii, shape, repel, strength, influence, scale,
                 reach, minor, pair_field, pair_seg, node_scale, adr, num, node_muscle, tol,
                 max_iter, reg0, r, *work)
