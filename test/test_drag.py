@@ -73,14 +73,32 @@ def test_drag_damps_the_ringing_and_gravity_still_pulls():
     assert ring[2.0] < 0.2 * ring[0.0]
 
 
-def test_no_drag_is_exactly_the_old_dynamics():
-    base = yaml.safe_load(oscillator_doc(0.0))
-    del base["muscles"][0]["drag"]
-    a = Scene.from_yaml(yaml.safe_dump(base))
-    b = Scene.from_yaml(oscillator_doc(0.0))
-    for i, p in enumerate([0.0, 0.02, -0.01, 0.0]):
+def test_drag_on_one_muscle_leaves_the_others_bit_identical():
+    """Two lines in one scene, gravity on: drag on the first changes nothing, to the bit,
+    in the second (each node's own arithmetic; the muscles are solved apart)."""
+    def doc(drag_first):
+        d = yaml.safe_load(oscillator_doc(drag_first, gravity=[0.0, 0.0, -9.81]))
+        second = yaml.safe_load(yaml.safe_dump(d["muscles"][0]))
+        second.update(name="n", drag=0.0)
+        for node in second["nodes"]:
+            node["position"][2] = 0.5
+        d["muscles"].append(second)
+        return yaml.safe_dump(d)
+    a, b = Scene.from_yaml(doc(0.0)), Scene.from_yaml(doc(2.0))
+    for i, p in enumerate([0.0, 0.02, -0.01, 0.0, 0.01]):
         ra, rb = a.update({"y": p}, t=0.01 * i), b.update({"y": p}, t=0.01 * i)
-        assert ra["m"].nodes.tobytes() == rb["m"].nodes.tobytes()
+        assert ra["n"].nodes.tobytes() == rb["n"].nodes.tobytes()
+        if i > 0:
+            assert not np.array_equal(ra["m"].nodes, rb["m"].nodes)
+
+
+def test_a_spec_built_in_a_program_with_a_bad_drag_is_refused():
+    from dataclasses import replace
+    from muscle_ros.io.scene_file import load_scene_text
+    spec = load_scene_text(oscillator_doc(0.0), ".")
+    bad = replace(spec, muscles=[replace(spec.muscles[0], drag=float("nan"))])
+    with pytest.raises(SceneError, match="drag must be a finite number >= 0"):
+        Scene(bad)
 
 
 @pytest.mark.parametrize("value, message", [(-1.0, "expected a number >= 0"),

@@ -42,6 +42,7 @@ this module compiles the scene's muscles into the flat arrays it works on.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -131,6 +132,10 @@ def compile_lines(muscles, bone_index, bone_rest, gravity, field_specs) -> LineM
         n = len(spec.nodes)
         adr.append(start)
         num.append(n)
+        d = float(getattr(spec, "drag", 0.0))
+        if not (math.isfinite(d) and d >= 0.0):     # a spec built in a program
+            raise ValueError(f"muscle '{spec.name}': drag must be a finite number >= 0 "
+                             f"(N s/m), found {d!r}")
         for i, node in enumerate(spec.nodes):
             node_muscle.append(m)
             dyn.append(node.dynamic)

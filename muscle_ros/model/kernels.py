@@ -1115,10 +1115,12 @@ def line_update(
       positions interpolated linearly from ``pred_prev`` (0 steps: dynamic nodes stay
       put). ``drag`` (N,) N s/m resists each node's velocity, ``-drag v``: in a step it
       adds ``drag / (2 h) |x - x_prev|^2`` to the inertia ``m / (2 h^2) |x - y|^2``, and
-      the two with gravity ``-m g . x`` are one quadratic of mass ``m + h drag`` about
-      ``(m y + h drag x_prev + h^2 m g) / (m + h drag)`` (the gradient and Hessian exact,
-      the energy off by a constant of the step), which is how the step is solved when
-      any drag is set (without, the arithmetic is the one before drag existed).
+      with gravity ``-m g . x`` that is one quadratic of mass ``m' = m + h drag`` about
+      ``c = (m y + h drag x_prev + h^2 m g) / m'``. A node with drag is solved with mass
+      ``m'`` and ``y' = c - h^2 g`` (gravity then acting on ``m'``: the gradient
+      ``m' / h^2 (x - y') - m' g = m' / h^2 (x - c)`` and the Hessian exact, the energy
+      off by a constant of the step); a node without keeps its own arithmetic, bit for
+      bit, whatever the other nodes' drag.
     Every solve is per muscle (:func:`_minimise`).
     Outputs (written): bones (B,4,4); x_out, v_out, pred_out (N,3); seg_len,
     elong (N-1,) (length over relaxed rest length); lengths (M,); res (M,) the
@@ -1166,21 +1168,22 @@ def line_update(
         for i in range(n):
             if drag[i] > 0.0:
                 dragged = True
-        m_step, g_step = mass, gravity
-        if dragged:                 # inertia, drag and gravity as one quadratic
-            m_step = np.empty(n)
+        m_step = mass
+        if dragged:                 # a dragged node: inertia, drag and gravity as one quadratic
+            m_step = mass.copy()
             for i in range(n):
-                m_step[i] = mass[i] + h * drag[i]
-            g_step = np.zeros(3)
+                if drag[i] > 0.0:
+                    m_step[i] = mass[i] + h * drag[i]
         for step in range(1, n_steps + 1):
             a = step / n_steps
             for i in range(n):
                 for c in range(3):
                     p[i, c] = pred_prev[i, c] + (pred_out[i, c] - pred_prev[i, c]) * a
                     y[i, c] = xp[i, c] + h * vp[i, c]
-                    if dragged and m_step[i] > 0.0:
+                    if dragged and drag[i] > 0.0:
                         y[i, c] = (mass[i] * y[i, c] + h * drag[i] * xp[i, c]
-                                   + h * h * mass[i] * gravity[c]) / m_step[i]
+                                   + h * h * mass[i] * gravity[c]) / m_step[i] \
+                            - h * h * gravity[c]
             for sgm in range(n - 1):
                 d0 = xp[sgm + 1, 0] - xp[sgm, 0]
                 d1 = xp[sgm + 1, 1] - xp[sgm, 1]
@@ -1194,7 +1197,7 @@ def line_update(
                 for c in range(3):
                     xs[i, c] = x0[i, c]
             iterations += _minimise(
-                xs, dynamic, p, seg_k, seg_ell, seg_delta, seg_c, m_step, anchor, g_step, h, y,
+                xs, dynamic, p, seg_k, seg_ell, seg_delta, seg_c, m_step, anchor, gravity, h, y,
                 xp, u_prev, rot, centre, radii, shape, repel, strength, influence, scale,
                 reach, minor, pair_field, pair_seg, node_scale, adr, num, node_muscle, tol,
                 max_iter, reg0, r, *work)
