@@ -1,5 +1,5 @@
-"""``muscles[i].drag``: a viscous force -drag v on each dynamic node's velocity in the
-dynamic mode (doc/scene_format.md). Checked against the backward-Euler recurrence of a
+"""``muscles[i].drag``: a viscous force -drag (v - v_pred) on each dynamic node's velocity
+relative to its bone-carried motion, in the dynamic mode (doc/scene_format.md). Checked against the backward-Euler recurrence of a
 damped oscillator written out here, for being exactly nothing at 0, and for the reader's
 errors."""
 import numpy as np
@@ -34,18 +34,19 @@ def oscillator_doc(drag, gravity=None):
 
 
 def recurrence(drag, targets, steps_per_update, g=0.0):
-    """y of the node after each update: backward Euler on m y'' = -K (y - p) - drag y' +
-    m g, p interpolated linearly over each update's steps (as the kernel does)."""
+    """y of the node after each update: backward Euler on m y'' = -K (y - p) - drag (y' -
+    p') + m g, p interpolated linearly over each update's steps (as the kernel does)."""
     y = v = 0.0
     p_prev, out = targets[0], []
     y = p_prev + M * g / K                   # the first update: the equilibrium
     out.append(y)
+    p_step = p_prev                          # the predefined position of the last step
     for p_new in targets[1:]:
         for k in range(1, steps_per_update + 1):
             p = p_prev + (p_new - p_prev) * k / steps_per_update
-            y_new = ((M / H**2) * (y + H * v) + (drag / H) * y + K * p + M * g) / \
-                (M / H**2 + drag / H + K)
-            v, y = (y_new - y) / H, y_new
+            y_new = ((M / H**2) * (y + H * v) + (drag / H) * (y + p - p_step) + K * p
+                     + M * g) / (M / H**2 + drag / H + K)
+            v, y, p_step = (y_new - y) / H, y_new, p
         out.append(y)
         p_prev = p_new
     return np.array(out)

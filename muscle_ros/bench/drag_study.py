@@ -1,14 +1,14 @@
 """Does a muscle's dynamic path settle as the time step shrinks? With and without drag.
 
-``python -m muscle_ros.bench.drag_study [--muscle brachialis] [--drag 0 2] [--postures 60]``
+``python -m muscle_ros.bench.drag_study [--muscle brachialis] [--drag 0 2 5] [--postures 60]``
 
 The report's dynamic time-step study (``muscle-ros bench --report``) runs the bundled
 scene's smooth motion at 100 Hz in the dynamic mode at several internal steps and
 compares each run with a fine one. The bundled brachialis stays tens of mm from the
 fine run at every step: its dynamic nodes swing round the elbow capsule, which its
 segment dampers (stretch rate) barely resist. This study runs that motion for one muscle
-with each ``drag`` (N s/m on each dynamic node's velocity; ``muscles[i].drag`` in the
-scene format) at steps of 10, 2, 0.5 and 0.1 ms against 0.05 ms, and against the
+with each ``drag`` (N s/m on each dynamic node's velocity relative to its bone-carried
+motion; ``muscles[i].drag`` in the scene format) at steps of 10, 2, 0.5 and 0.1 ms against 0.05 ms, and against the
 quasi-static line, and prints the worst node distance (mm) of each.
 """
 from __future__ import annotations
@@ -22,7 +22,7 @@ STEPS = (1e-2, 2e-3, 5e-4, 1e-4)
 FINE = 5e-5
 
 
-def study(muscle: str = "brachialis", drags=(0.0, 2.0), postures: int = 60,
+def study(muscle: str = "brachialis", drags=(0.0, 2.0, 5.0), postures: int = 60,
           steps=STEPS, fine: float = FINE, rate: float = 100.0) -> dict:
     """Per drag: the worst node distance (m) of each step's run from the ``fine`` run,
     and of the ``steps[1]`` run from the quasi-static line."""
@@ -61,7 +61,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m muscle_ros.bench.drag_study",
                                 description=__doc__.splitlines()[0])
     p.add_argument("--muscle", default="brachialis")
-    p.add_argument("--drag", type=float, nargs="+", default=[0.0, 2.0], help="N s/m")
+    p.add_argument("--drag", type=float, nargs="+", default=[0.0, 2.0, 5.0], help="N s/m")
     p.add_argument("--postures", type=int, default=60)
     a = p.parse_args(argv)
     r = study(a.muscle, a.drag, a.postures)

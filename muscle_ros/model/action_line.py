@@ -66,8 +66,8 @@ class LineModel:
     dynamic0 : (N,) bool           the scene's dynamic flags (run-time copy lives in the state)
     mass : (N,) float              kg
     anchor : (N,) float            N/m
-    drag : (N,) float or None      N s/m, viscous drag on each node's velocity (dynamic
-                                   mode; None: none)
+    drag : (N,) float or None      N s/m, viscous drag on each node's velocity relative to its
+                                   predefined motion (dynamic mode; None: none)
     pair_node, pair_bone : (P,) int; pair_weight : (P,) float; pair_local : (P, 3) float (m,
                                    rest position in the bone's frame)
     seg_k, seg_c : (N-1,) float    N/m, N s/m (0 across muscle boundaries)

@@ -1113,10 +1113,12 @@ def line_update(
         muscle has several equilibria);
     DYNAMIC_STEPS (2): ``n_steps`` backward-Euler steps of ``h`` s with the predefined
       positions interpolated linearly from ``pred_prev`` (0 steps: dynamic nodes stay
-      put). ``drag`` (N,) N s/m resists each node's velocity, ``-drag v``: in a step it
-      adds ``drag / (2 h) |x - x_prev|^2`` to the inertia ``m / (2 h^2) |x - y|^2``, and
-      with gravity ``-m g . x`` that is one quadratic of mass ``m' = m + h drag`` about
-      ``c = (m y + h drag x_prev + h^2 m g) / m'``. A node with drag is solved with mass
+      put). ``drag`` (N,) N s/m resists each node's velocity relative to its predefined
+      (bone-carried) motion, ``-drag (v - v_pred)``, as tissue moving with the bones
+      would: in a step it adds ``drag / (2 h) |x - x_prev - dp|^2`` (dp the step's
+      predefined displacement) to the inertia ``m / (2 h^2) |x - y|^2``, and with gravity
+      ``-m g . x`` that is one quadratic of mass ``m' = m + h drag`` about
+      ``c = (m y + h drag (x_prev + dp) + h^2 m g) / m'``. A node with drag is solved with mass
       ``m'`` and ``y' = c - h^2 g`` (gravity then acting on ``m'``: the gradient
       ``m' / h^2 (x - y') - m' g = m' / h^2 (x - c)`` and the Hessian exact, the energy
       off by a constant of the step); a node without keeps its own arithmetic, bit for
@@ -1181,7 +1183,8 @@ def line_update(
                     p[i, c] = pred_prev[i, c] + (pred_out[i, c] - pred_prev[i, c]) * a
                     y[i, c] = xp[i, c] + h * vp[i, c]
                     if dragged and drag[i] > 0.0:
-                        y[i, c] = (mass[i] * y[i, c] + h * drag[i] * xp[i, c]
+                        y[i, c] = (mass[i] * y[i, c]
+                                   + h * drag[i] * (xp[i, c] + p[i, c] - p_before[i, c])
                                    + h * h * mass[i] * gravity[c]) / m_step[i] \
                             - h * h * gravity[c]
             for sgm in range(n - 1):

@@ -117,7 +117,7 @@ class MuscleSpec:
     mesh: MeshSpec = field(default_factory=MeshSpec)
     shortening: float = 0.3    # WARN below 1 - shortening of the rest length
     lengthening: float = 0.3   # WARN above 1 + lengthening
-    drag: float = 0.0          # N s/m on each dynamic node's velocity (dynamic mode)
+    drag: float = 0.0          # N s/m, on a dynamic node's velocity relative to its bones'
 
 
 @dataclass
