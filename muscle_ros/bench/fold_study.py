@@ -128,8 +128,7 @@ def study(scene_path: str | None = None, postures: int = 200, seed: int = 0,
         ax, r = _parts(mm, a.nodes, a.frames, k)
         if np.abs(ax + r - a.vertices).max() > 1e-12:
             raise AssertionError("the numpy binding differs from the update's vertices")
-        k_r = r
-        rf = _flatten(mm, lines, a.nodes, k_r)
+        rf = _flatten(mm, lines, a.nodes, r)
         ax2, r2 = _parts(mm, a.nodes, a.frames, k, a.elongation)
         rg = _flatten(mm, lines, a.nodes, r2, guard=(reach * k.max(), tendon))
         for v, (vx, rad) in zip(variants, [(ax + r, r), (ax + rf, rf), (ax2 + rg, rg)]):

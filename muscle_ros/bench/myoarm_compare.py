@@ -33,8 +33,8 @@ import warnings
 import numpy as np
 
 from .machine import machine
-from .peer_compare import (converged_rows, interleaved_costs, parse_sweeps, scene_lengths,
-                           worst as worst_of, write_json)
+from .peer_compare import (converged_rows, cost_sentence, interleaved_costs, parse_sweeps,
+                           scene_lengths, worst as worst_of, write_json)
 
 #: the correspondence shipped with the package, found like the bundled scene (source
 #: tree, colcon or pip install)
@@ -469,15 +469,11 @@ def print_report(report: dict) -> None:
             print(f"{label:<36}" + "".join(f"{v[n] * 1e3:>+11.2f}" for _, v in group))
     print()
     for c, s in sweeps.items():
-        t = s["seconds_per_posture"]
         print(f"{c} {s['range_deg'][0]:g}..{s['range_deg'][1]:g} deg: {s['postures']} "
               f"postures, {s['unconverged_updates']} unconverged, {s['nonfinite_updates']} "
               f"non-finite, shoulder orientation residual {s['shoulder_residual_deg']:.1e} deg "
               f"({s['shoulder_residual_girdle_frozen_deg']:.1e} with the girdle frozen); "
-              f"per posture: MuJoCo {t['mujoco'] * 1e6:.0f} us, scene {t['scene'] * 1e6:.0f} us "
-              f"with meshes, {t['scene_lines_only'] * 1e6:.0f} us lines only; ratio to MuJoCo "
-              f"{t['scene_ratio']:.2f} with meshes, {t['scene_lines_only_ratio']:.2f} lines "
-              f"only (medians of {t['rounds']} alternating rounds)")
+              + cost_sentence("MuJoCo", "mujoco", s["seconds_per_posture"]))
     print(f"machine: {report['machine']} (timings on a shared, loaded machine)")
 
 

@@ -32,8 +32,8 @@ import time
 import numpy as np
 
 from .machine import machine
-from .peer_compare import (converged_rows, interleaved_costs, parse_sweeps, scene_lengths,
-                           worst, write_json)
+from .peer_compare import (converged_rows, cost_sentence, interleaved_costs, parse_sweeps,
+                           scene_lengths, worst, write_json)
 
 #: A step in OpenSim's length this far (m) beyond its neighbours' is a jump of its path.
 JUMP_THRESHOLD = 0.3e-3
@@ -197,15 +197,10 @@ def print_report(report: dict) -> None:
         label = n if report["muscles"][n] == n else f"{n} ({report['muscles'][n]})"
         print(f"{label:<12}" + "".join(f"{v[n] * 1e3:>+27.2f}" for _, v in cols))
     for c, s in sweeps.items():
-        t = s["seconds_per_posture"]
         print(f"{c} {s['range_deg'][0]:g}..{s['range_deg'][1]:g} deg: {s['postures']} "
               f"postures, {s['unconverged_updates']} unconverged (left out of the worst "
-              f"errors), {s['nonfinite_updates']} "
-              f"non-finite; per posture: OpenSim {t['opensim'] * 1e6:.0f} us, scene "
-              f"{t['scene'] * 1e6:.0f} us with meshes, {t['scene_lines_only'] * 1e6:.0f} us lines "
-              f"only; ratio to OpenSim {t['scene_ratio']:.2f} with meshes, "
-              f"{t['scene_lines_only_ratio']:.2f} lines only (medians of {t['rounds']} "
-              "alternating rounds)")
+              f"errors), {s['nonfinite_updates']} non-finite; "
+              + cost_sentence("OpenSim", "opensim", s["seconds_per_posture"]))
         for m, js in s["opensim_jumps"].items():
             if js:
                 print(f"  OpenSim's {m} path jumps at " + ", ".join(

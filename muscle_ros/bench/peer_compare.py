@@ -96,6 +96,16 @@ def interleaved_costs(peer: str, peer_posture, scene, joint: str, values: np.nda
     return out
 
 
+def cost_sentence(peer_label: str, peer: str, t: dict) -> str:
+    """``per posture: PEER .. us, scene .. us with meshes, .. us lines only; ratio ...``
+    from :func:`interleaved_costs`' figures ``t`` (``peer`` its key for the peer)."""
+    return (f"per posture: {peer_label} {t[peer] * 1e6:.0f} us, scene {t['scene'] * 1e6:.0f} us "
+            f"with meshes, {t['scene_lines_only'] * 1e6:.0f} us lines only; ratio to "
+            f"{peer_label} {t['scene_ratio']:.2f} with meshes, "
+            f"{t['scene_lines_only_ratio']:.2f} lines only (medians of {t['rounds']} "
+            "alternating rounds)")
+
+
 def parse_sweeps(options, default):
     """``--sweep NAME:FROM:TO`` options (degrees) -> [(name, from, to)], or ``default``
     when none was given."""

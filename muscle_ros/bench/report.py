@@ -287,6 +287,11 @@ def peer_figures(osim_model: str | None, quick: bool, log) -> dict:
 # ----------------------------------------------------------------------------
 # Output
 # ----------------------------------------------------------------------------
+def _converged(row: dict) -> str:
+    """``converged/updates`` of an accuracy sweep's row."""
+    return f"{row['converged_updates']}/{row['updates']}"
+
+
 def _cost_table(label: str, key: str, sweeps: dict) -> list:
     """Markdown lines: the peer's and the scene's cost per posture per sweep (us) and
     their ratios, all measured in alternating rounds of this run."""
@@ -510,13 +515,13 @@ def _markdown(f: dict, plots: dict) -> str:
                   "converged"],
                  [[r["shape"], r["nodes"], f"{r['worst_abs_error_pct']:.4f}",
                    f"{r['median_update_us']:.1f}", f"{r['median_iterations']:.0f}",
-                   f"{r['converged_updates']}/{r['updates']}"]
+                   _converged(r)]
                   for r in g["nodes"]])
     md += _table(["shape", "tolerance", "worst error %", "|dL|/L vs 1e-10 reference",
                   "median update us", "converged"],
                  [[r["shape"], f"{r['tolerance']:g}", f"{r['worst_abs_error_pct']:.4f}",
                    f"{r['length_vs_reference']:.1e}", f"{r['median_update_us']:.1f}",
-                   f"{r['converged_updates']}/{r['updates']}"]
+                   _converged(r)]
                   for r in g["tolerance"]])
     md += ["Wrap margin: `wrap: band` (the default) rests the line about one influence "
            "outside the geometry; `wrap: surface` puts the band inside it, so the error "
@@ -525,7 +530,7 @@ def _markdown(f: dict, plots: dict) -> str:
                   "converged"],
                  [[r["shape"], r["wrap"], f"{r['influence_m']:g}",
                    f"{r['worst_abs_error_pct']:.4f}", f"{r['median_update_us']:.1f}",
-                   f"{r['converged_updates']}/{r['updates']}"]
+                   _converged(r)]
                   for r in g["influence"]])
     for name in ("geodesic_nodes.png", "geodesic_tolerance.png", "geodesic_influence.png"):
         md += [f"![{plots[name]}]({name})", ""]

@@ -66,8 +66,8 @@ class LineModel:
     dynamic0 : (N,) bool           the scene's dynamic flags (run-time copy lives in the state)
     mass : (N,) float              kg
     anchor : (N,) float            N/m
-    drag : (N,) float or None      N s/m, viscous drag on each node's velocity relative to its
-                                   predefined motion (dynamic mode; None: none)
+    drag : (N,) float              N s/m, viscous drag on each node's velocity relative to its
+                                   predefined motion (dynamic mode)
     pair_node, pair_bone : (P,) int; pair_weight : (P,) float; pair_local : (P, 3) float (m,
                                    rest position in the bone's frame)
     seg_k, seg_c : (N-1,) float    N/m, N s/m (0 across muscle boundaries)
@@ -104,7 +104,7 @@ class LineModel:
     node_scale: np.ndarray
     gravity: np.ndarray
     fields: fieldmod.FieldSet
-    drag: np.ndarray | None = None
+    drag: np.ndarray
 
     @property
     def n_nodes(self) -> int:
@@ -132,7 +132,7 @@ def compile_lines(muscles, bone_index, bone_rest, gravity, field_specs) -> LineM
         n = len(spec.nodes)
         adr.append(start)
         num.append(n)
-        d = float(getattr(spec, "drag", 0.0))
+        d = float(spec.drag)
         if not (math.isfinite(d) and d >= 0.0):     # a spec built in a program
             raise ValueError(f"muscle '{spec.name}': drag must be a finite number >= 0 "
                              f"(N s/m), found {d!r}")
@@ -141,7 +141,7 @@ def compile_lines(muscles, bone_index, bone_rest, gravity, field_specs) -> LineM
             dyn.append(node.dynamic)
             mass.append(spec.node_mass)
             anchor.append(node.anchor)
-            drag.append(float(getattr(spec, "drag", 0.0)))
+            drag.append(d)
             pos.append(node.position)
             for bone, w in node.bones.items():
                 pn.append(start + i)

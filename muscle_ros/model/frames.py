@@ -466,6 +466,12 @@ def reference_twist(frame_model: FrameModel, q, samples: int | None = None) -> n
     return reference(frame_model, q, samples)[0]
 
 
+def _inputs(x, bone_T):
+    """Node positions (N, 3) and bone rotations (B, 3, 3), contiguous float64."""
+    return (np.ascontiguousarray(x, dtype=np.float64),
+            np.ascontiguousarray(np.asarray(bone_T, dtype=np.float64)[:, :3, :3]))
+
+
 def posture_frames(frame_model: FrameModel, x, bone_T, q, return_twist=False):
     """Frames (N, 3, 3) of every node at one posture, a function of (nodes, bones, q)
     alone: :func:`node_frames` with a :class:`FrameState` made of the posture's
@@ -476,9 +482,8 @@ def posture_frames(frame_model: FrameModel, x, bone_T, q, return_twist=False):
     twist, ends = reference(frame_model, q)
     # a throwaway state: read by the kernel, never written back (node_frames would
     # also store the end frames it gives, a cost an update has no use for)
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    R = np.ascontiguousarray(np.asarray(bone_T, dtype=np.float64)[:, :3, :3])
-    frames, tw = _frames(frame_model, x, R, twist, state=FrameState(twist=twist, end_local=ends))
+    frames, tw = _frames(frame_model, *_inputs(x, bone_T), twist,
+                         state=FrameState(twist=twist, end_local=ends))
     return (frames, tw) if return_twist else frames
 
 
@@ -514,8 +519,7 @@ def node_frames(frame_model: FrameModel, x, bone_T, twist_ref=None, return_twist
     ``return_twist``.
     """
     fm = frame_model
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    R = np.ascontiguousarray(np.asarray(bone_T, dtype=np.float64)[:, :3, :3])
+    x, R = _inputs(x, bone_T)
     if twist_ref is None and state is not None:
         twist_ref = state.twist
     frames, twist = _frames(fm, x, R, twist_ref, state=state)

@@ -125,8 +125,8 @@ def _kernel_args(skeleton, lines, rest_segment_length, rest_local):
             skeleton._off, skeleton.root_index,
             lines.pair_node, lines.pair_bone, lines.pair_weight, lines.pair_local, rest_local,
             lines.seg_k, lines.seg_ell, lines.seg_delta, lines.seg_c, lines.seg_real,
-            rest_segment_length, lines.mass, lines.anchor,
-            lines.drag if lines.drag is not None else np.zeros(lines.n_nodes), lines.gravity, lines.node_scale,
+            rest_segment_length, lines.mass, lines.anchor, lines.drag,
+            lines.gravity, lines.node_scale,
             lines.adr, lines.num, lines.node_muscle, fs.pair_num > 0,
             fs.bone, fs.local, fs.radii, fs.kernel_shape, fs.repel, fs.strength, fs.influence,
             fs.scale, fs.reach, fs.minor, fs.pair_field, fs.pair_seg)
