@@ -266,15 +266,28 @@ def _fmt(sw):
     return ", ".join(f"{100 * e:.3f}%" for e in sw.error)
 
 
+def _converged(sweeps, cases, shape, n):
+    """The sweep of ``n`` nodes, rerun with 200 iterations where an update stopped at
+    the default cap: an unconverged update's error says nothing about the node count
+    (the 32-node sphere sweep needs 70-79 iterations at its two largest wraps; with 60
+    its errors were wherever those updates stopped)."""
+    sw = sweeps[shape, n]
+    if sw.converged < len(sw.error):
+        sw = run_sweep(shape, n, case=cases[shape], max_iterations=200)
+    assert sw.converged == len(sw.error), (shape, n, sw.residual.tolist())
+    return sw
+
+
 @pytest.mark.parametrize("shape", SHAPES)
-def test_error_decreases_with_node_count(shape, sweeps):
-    worst = [abs(sweeps[shape, n].worst_error) for n in NODE_COUNTS]
-    mean = [sweeps[shape, n].mean_error for n in NODE_COUNTS]
+def test_error_decreases_with_node_count(shape, sweeps, cases):
+    conv = {n: _converged(sweeps, cases, shape, n) for n in NODE_COUNTS}
+    worst = [abs(conv[n].worst_error) for n in NODE_COUNTS]
+    mean = [conv[n].mean_error for n in NODE_COUNTS]
     assert np.all(np.diff(worst) < 0), f"{shape} worst errors by node count {worst}"
     assert np.all(np.diff(mean) < 0), f"{shape} mean errors by node count {mean}"
     for n in NODE_COUNTS:
         # a polygon resting outside the obstacle is never shorter than the geodesic
-        assert np.all(sweeps[shape, n].error > 0), f"{shape} n={n}: {_fmt(sweeps[shape, n])}"
+        assert np.all(conv[n].error > 0), f"{shape} n={n}: {_fmt(conv[n])}"
     # at a fixed node count the error grows with the wrap (more turning per segment)
     assert np.all(np.diff(sweeps[shape, DEFAULT_NODES].error) > 0)
 

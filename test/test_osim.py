@@ -673,8 +673,11 @@ def test_arm26_shoulder_sweep_and_random_postures_converge_at_default_settings(a
     """The near dynamic nodes of a wrapping span are at least MIN_NODE_SPACING apart
     (where MIN_NEAR_NODES allows): with
     0.9 mm over TRIlongglen (45 nodes in TRIlong's shoulder span) 21 of these 151
-    shoulder postures and 682 of 2,000 random ones stopped at the iteration cap. Each
-    posture is reached from a reset, so each solve stands alone."""
+    shoulder postures and 682 of 2,000 random ones stopped at the iteration cap. With
+    the spacing and without the solver's damping of cut steps (kernels.DAMP_BELOW),
+    24 of 2,000 still did (5 of these 300: TRIlong beyond -67 deg of shoulder
+    extension, line-search steps of 1/128 for some 580 iterations); with it, none.
+    Each posture is reached from a reset, so each solve stands alone."""
     _, spec = arm26
     sc = Scene(spec)
     for deg in range(-60, 91):
@@ -687,8 +690,7 @@ def test_arm26_shoulder_sweep_and_random_postures_converge_at_default_settings(a
     for q in postures:
         sc.reset()
         stuck += not sc.update(dict(zip(sc.joint_names, q)), meshes=False).converged
-    # measured: 24 of 2,000 (all TRIlong, shoulder extension beyond -67 deg)
-    assert stuck <= 0.03 * len(postures), stuck
+    assert stuck == 0, stuck
 
 def _reach(sc, target, steps=40):
     sc.update({k: 0.0 for k in target})

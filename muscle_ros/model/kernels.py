@@ -45,6 +45,7 @@ ARMIJO = 1e-4               # sufficient-decrease constant of the line search
 LINE_SEARCH_STEPS = 12      # halvings of the step before a Newton step is refused
 REG_GROWTH, REG_MAX = 10.0, 1e12    # regularisation growth on a refused step, and its cap
 SHIFTS = (0.0, 0.03, 0.1, 0.3, 1.0)  # fractions of the negative curvature tried as shifts
+DAMP_BELOW = 0.125          # a step accepted at this fraction or less damps the next one
 
 
 @njit
@@ -753,7 +754,12 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
     the exact Hessian if it is positive definite, else the smallest shift of a few
     fractions of its largest negative curvature that makes it so, else the projected
     (PSD) Hessian; a refused step raises the muscle's regularisation (from ``reg0``)
-    tenfold. A muscle stops when the largest net force on one of its free nodes over
+    tenfold. A step the line search accepts only at DAMP_BELOW of its length or less
+    raises it tenfold too, and a full step sets it back to ``reg0``, as
+    Levenberg-Marquardt does: where the quadratic model overshoots a stiff wall the
+    steps shorten and turn toward the gradient instead of being cut to 1/128 every
+    time (the imported arm26's TRIlong zigzagged like that for some 580 iterations).
+    A muscle stops when the largest net force on one of its free nodes over
     its pretension is at most ``tol``, or after ``max_iter`` steps.
 
     Returns (x (N,3), iterations (the most of a muscle), residual per muscle (M,));
@@ -921,6 +927,14 @@ def _minimise(x, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
             if left == 0:
                 break
         _residual(g1, free, node_scale, adr, num, active, res)
+        # a step cut to DAMP_BELOW or less damps the next one tenfold; a full step
+        # returns to the initial regularisation
+        for k in range(m_count):
+            if active[k] and not searching[k]:
+                if alpha[k] <= DAMP_BELOW:
+                    reg[k] *= REG_GROWTH
+                elif alpha[k] == 1.0:
+                    reg[k] = reg0
         for k in range(m_count):
             if active[k] and res[k] <= tol:
                 active[k] = False
