@@ -350,7 +350,7 @@ def test_fast_motion_in_dynamic_mode_stays_on_the_surface(shape):
 # ---------------------------------------------------------------------------
 #: sum of the relaxed nodes (m, float.hex) of the band wrap scenes below at joint angles
 #: 0, 0.4, 0.9, 0.3 (in that order), recorded with the code before wrap/side existed.
-#: Compared to 1e-6 relative, not bit for bit: a compiler update may reorder or fuse
+#: Compared to 1e-8 relative, not bit for bit: a compiler update may reorder or fuse
 #: floating-point operations (a few ulp), and a solver that takes another path to the
 #: same equilibrium stops elsewhere within its tolerance (3e-9 when steps cut by the
 #: line search began to damp the next one), while a changed formula moves these sums
@@ -371,7 +371,7 @@ def test_a_band_field_gives_the_numbers_it_gave_before(shape):
     sc = Scene.from_yaml(A.wrap_scene_yaml(shape, 12, strength=1e5, influence=2e-4, case=case))
     got = [float(sc.update({case.joint: q})["wrap"].nodes.sum()) for q in (0.0, 0.4, 0.9, 0.3)]
     want = [float.fromhex(h) for h in BEFORE[shape]]
-    np.testing.assert_allclose(got, want, rtol=1e-6, atol=0.0)
+    np.testing.assert_allclose(got, want, rtol=1e-8, atol=0.0)
 
 
 def test_the_bundled_scene_compiles_fields_without_the_keys_as_before():

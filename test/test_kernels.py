@@ -819,6 +819,28 @@ def test_minimise_ends_at_a_stationary_point(which):
         assert min(rho) > 0.99                     # round the obstacle, not through it
 
 
+def test_a_cut_step_damps_the_next_one_and_a_full_step_undamps_it():
+    """The regularisation rule after the line search, muscle by muscle: a step cut to
+    DAMP_BELOW or less multiplies it by REG_GROWTH -- from 1e-12 when it is 0, held at
+    REG_MAX without stopping the muscle; a full step returns it to reg0; a step between
+    the two, an inactive muscle and a refused (still searching) one leave it."""
+    m = 6
+    reg0 = 0.0
+    active = np.array([True, True, True, False, True, True])
+    searching = np.array([False, False, False, False, True, False])
+    alpha = np.array([kernels.DAMP_BELOW, 1.0, 0.5, kernels.DAMP_BELOW, kernels.DAMP_BELOW,
+                      kernels.DAMP_BELOW / 8])
+    reg = np.array([0.0, 5.0, 5.0, 5.0, 5.0, kernels.REG_MAX / 2])
+    kernels._damp_after_search(active, searching, alpha, reg, reg0, m)
+    np.testing.assert_array_equal(
+        reg, [1e-12 * kernels.REG_GROWTH, reg0, 5.0, 5.0, 5.0, kernels.REG_MAX])
+    assert active.tolist() == [True, True, True, False, True, True]
+    for _ in range(40):                    # cut after cut: capped, never inf
+        kernels._damp_after_search(active, searching, alpha, reg, reg0, m)
+    assert reg[0] == kernels.REG_MAX and reg[5] == kernels.REG_MAX
+    assert np.all(np.isfinite(reg))
+
+
 # ----------------------------------------------------------------------------
 # 5. The fallback runs the same source, end to end
 # ----------------------------------------------------------------------------

@@ -43,7 +43,8 @@ REVOLUTE, PRISMATIC, FIXED = 0, 1, 2              # joint kind codes
 MAX_COORDINATE = 1e6        # m: a posture that puts a node farther away is refused
 ARMIJO = 1e-4               # sufficient-decrease constant of the line search
 LINE_SEARCH_STEPS = 12      # halvings of the step before a Newton step is refused
-REG_GROWTH, REG_MAX = 10.0, 1e12    # regularisation growth on a refused step, and its cap
+REG_GROWTH, REG_MAX = 10.0, 1e12    # regularisation growth (refused or cut step) and its
+                                    # cap: past it a refused step stops the muscle
 SHIFTS = (0.0, 0.03, 0.1, 0.3, 1.0)  # fractions of the negative curvature tried as shifts
 DAMP_BELOW = 0.125          # a step accepted at this fraction or less damps the next one
 
@@ -754,11 +755,14 @@ def minimise(x0, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
     the exact Hessian if it is positive definite, else the smallest shift of a few
     fractions of its largest negative curvature that makes it so, else the projected
     (PSD) Hessian; a refused step raises the muscle's regularisation (from ``reg0``)
-    tenfold. A step the line search accepts only at DAMP_BELOW of its length or less
-    raises it tenfold too, and a full step sets it back to ``reg0``, as
-    Levenberg-Marquardt does: where the quadratic model overshoots a stiff wall the
-    steps shorten and turn toward the gradient instead of being cut to 1/128 every
-    time (the imported arm26's TRIlong zigzagged like that for some 580 iterations).
+    tenfold, and a muscle whose refused step takes it past REG_MAX stops. A step the
+    line search accepts only at DAMP_BELOW of its length or less raises it tenfold
+    too (held at REG_MAX: the muscle goes on), and a full step sets it back to
+    ``reg0`` (a damping in the spirit of Levenberg-Marquardt's, which lowers its
+    damping gradually where this resets it). Where the quadratic model overshoots a
+    stiff wall the steps then shorten and turn toward the gradient instead of being
+    cut to 1/128 every time (the imported arm26's TRIlong zigzagged like that for some
+    580 iterations).
     A muscle stops when the largest net force on one of its free nodes over
     its pretension is at most ``tol``, or after ``max_iter`` steps.
 
@@ -927,20 +931,28 @@ def _minimise(x, free, pred, seg_k, seg_ell, seg_delta, seg_c, mass, anchor, gra
             if left == 0:
                 break
         _residual(g1, free, node_scale, adr, num, active, res)
-        # a step cut to DAMP_BELOW or less damps the next one tenfold; a full step
-        # returns to the initial regularisation
-        for k in range(m_count):
-            if active[k] and not searching[k]:
-                if alpha[k] <= DAMP_BELOW:
-                    reg[k] *= REG_GROWTH
-                elif alpha[k] == 1.0:
-                    reg[k] = reg0
+        _damp_after_search(active, searching, alpha, reg, reg0, m_count)
         for k in range(m_count):
             if active[k] and res[k] <= tol:
                 active[k] = False
         # a muscle whose step was refused regularises more and tries again
         n_active = _regularise_more(active, searching, reg, m_count)
     return it
+
+
+@njit
+def _damp_after_search(active, searching, alpha, reg, reg0, m_count):
+    """After the line search, per active muscle whose step was accepted: a step cut to
+    DAMP_BELOW of its length or less raises the regularisation tenfold (from at least
+    1e-12, so that it acts with ``reg0 = 0`` too), held at REG_MAX -- the muscle goes on
+    (only a refused step past REG_MAX stops it, :func:`_regularise_more`); a full
+    step sets it back to ``reg0``. Other fractions leave it."""
+    for k in range(m_count):
+        if active[k] and not searching[k]:
+            if alpha[k] <= DAMP_BELOW:
+                reg[k] = min(max(reg[k], 1e-12) * REG_GROWTH, REG_MAX)
+            elif alpha[k] == 1.0:
+                reg[k] = reg0
 
 
 @njit
