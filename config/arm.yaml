@@ -104,7 +104,7 @@ muscles:
     tendon: {stiffness: 850.0, damping: 0.1}
     node_mass: 0.01
     pretension: 1.0
-    mesh: {profile: fusiform, belly_radius: 0.018, tendon_radius: 0.004, rings: 64, sides: 32, elongation: belly}
+    mesh: {profile: fusiform, belly_radius: 0.018, tendon_radius: 0.004, rings: 64, sides: 32, elongation: belly, binding: rings}
     range: {shortening: 0.3, lengthening: 0.3}
     nodes:
       - {position: [-0.039235, -0.14795, 0.00347], bone: scapula, dynamic: false}   # 0: BIClong-P1

@@ -203,11 +203,13 @@ def elbow_sweep(scene, n: int, low_deg: float = 0.0, high_deg: float = 130.0) ->
 
 def straight_muscle_yaml(profile: str = "cylinder", n_nodes: int = 9, length: float = 0.2,
                          tendon_ends: bool = False, belly_radius: float = 0.015,
-                         tendon_radius: float = 0.004, rings: int = 97, sides: int = 32) -> str:
+                         tendon_radius: float = 0.004, rings: int = 97, sides: int = 32,
+                         all_tendon: bool = False, binding: str = "planes") -> str:
     """One straight muscle ``m`` along z from 0 to ``length`` (``n_nodes`` nodes), the
     first half on bone ``a``, the rest on bone ``b``, hinged (joint ``hinge``, about y)
-    at the middle node; tendons on the end segments if ``tendon_ends``. For studies of
-    the mesh layer with prescribed node positions."""
+    at the middle node; tendons on the end segments if ``tendon_ends``, on every segment
+    if ``all_tendon``; the mesh bound by ``binding``. For studies of the mesh layer with
+    prescribed node positions."""
     z = np.linspace(0.0, length, n_nodes)
     mid = n_nodes // 2
     lines = ["skeleton:", "  bones: [a, b]", "  joints:",
@@ -217,9 +219,11 @@ def straight_muscle_yaml(profile: str = "cylinder", n_nodes: int = 9, length: fl
     for i, zi in enumerate(z):
         lines.append(f"      - {{position: [0, 0, {yaml_float(zi)}], "
                      f"bone: {'a' if i <= mid else 'b'}}}")
-    if tendon_ends:
+    if tendon_ends or all_tendon:
         lines.append("    segments: [" + ", ".join(
-            "{tendon: true}" if i in (0, n_nodes - 2) else "{}" for i in range(n_nodes - 1)) + "]")
+            "{tendon: true}" if all_tendon or i in (0, n_nodes - 2) else "{}"
+            for i in range(n_nodes - 1)) + "]")
     lines.append(f"    mesh: {{profile: {profile}, belly_radius: {yaml_float(belly_radius)}, "
-                 f"tendon_radius: {yaml_float(tendon_radius)}, rings: {rings}, sides: {sides}}}")
+                 f"tendon_radius: {yaml_float(tendon_radius)}, rings: {rings}, sides: {sides}, "
+                 f"binding: {binding}}}")
     return "\n".join(lines) + "\n"

@@ -1,7 +1,8 @@
 """The fold study (muscle_ros/bench/fold_study.py) runs, its numpy copy of the binding is
 the update's own (it checks that on every posture), and on the first random postures
 the flattened, elongation-scaled variant inverts biceps_long no more often than the
-shipped binding while the others stay uninverted; its two prototype bindings (a
+two-plane binding while the others stay uninverted, and the shipped scene (biceps_long
+bound as rings) inverts none; its two prototype bindings (a
 sliding tendon, rings at the nodes) give the rest mesh at rest (doc/arm_scene.md, "The
 biceps_long fold", has the 200-posture figures)."""
 import numpy as np
@@ -17,10 +18,11 @@ def test_the_study_counts_inversions_per_variant():
     r = study(postures=12, thin=(0.002,))
     v = r["variants"]
     j = r["muscles"].index("biceps_long")
-    shipped, combined = v["shipped"]["inverted"], v["flatten + axial + guard"]["inverted"]
-    assert 0 < shipped[j] <= 12
-    assert combined[j] <= shipped[j]
-    for name in ("shipped", "flatten", "flatten + axial + guard"):
+    planes, combined = v["planes"]["inverted"], v["flatten + axial + guard"]["inverted"]
+    assert 0 < planes[j] <= 12
+    assert combined[j] <= planes[j]
+    assert v["shipped"]["inverted"] == [0] * len(r["muscles"])     # biceps_long as rings
+    for name in ("shipped", "planes", "flatten", "flatten + axial + guard"):
         others = [n for i, n in enumerate(v[name]["inverted"]) if i != j]
         assert others == [0] * len(others), name
         for lo, hi in v[name]["volume_range"]:

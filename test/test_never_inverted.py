@@ -67,19 +67,12 @@ def test_no_segment_collapses(figures, muscle):
     assert figures["emin"][:, j].min() >= COLLAPSED
 
 
-# biceps_long: from about 75 deg of flexion the humerus brings its groove point P3 within
-# a few mm of its scapular point P2, and the line, bound at both as OpenSim's path is
-# (it matches OpenSim's BIClong within 0.83 mm from 60 to 180 deg of elevation), turns
-# back on itself there by 100-176 deg, over segments of 1-7 mm. The two-plane binding of
-# the mesh cannot follow such a fold: a ring in a node's bisecting plane reaches about
-# its radius back along a short segment, and the frame-carried axial offsets throw the
-# ring centres sideways (doc/arm_scene.md, "The biceps_long fold").
-_LINE_FOLDS = {"biceps_long"}
-
-
-@pytest.mark.parametrize("muscle", [
-    pytest.param(m, marks=pytest.mark.xfail(reason="the line folds back at its groove point", strict=False))
-    if m in _LINE_FOLDS else m for m in MUSCLES])
+# biceps_long's line folds back on itself from about 75 deg of flexion (bound at the
+# groove point P3 and the scapular point P2 as OpenSim's path is, it turns by 100-176 deg
+# over segments of 1-7 mm): the scene binds its mesh as rings (``binding: rings``), which
+# pinch the tube through the fold; the two-plane binding turned it inside out in about a
+# third of these postures (doc/arm_scene.md, "The biceps_long fold").
+@pytest.mark.parametrize("muscle", MUSCLES)
 def test_no_mesh_turns_inside_out(figures, muscle):
     j = MUSCLES.index(muscle)
     bad = np.flatnonzero(figures["inverted"][:, j] > 0)
@@ -108,3 +101,47 @@ def test_inverted_triangles_sees_a_fold():
         counts[deg] = int(M.inverted_triangles(mm, y, f, v).sum())
     assert counts[0.0] == 0 and counts[30.0] == 0
     assert counts[170.0] > 0
+
+
+def _folded_tendon(binding, deg):
+    """Inverted side triangles of a straight all-tendon cylinder (radius 4 mm, segments
+    of 5 mm, as biceps_long's at its groove) folded by ``deg`` at its middle node (nodes
+    prescribed, frames of that line), under ``binding``."""
+    from muscle_ros import synthetic
+    from muscle_ros.model.frames import node_frames
+    sc = Scene.from_yaml(synthetic.straight_muscle_yaml("cylinder", length=0.04, rings=33,
+                                                        all_tendon=True, binding=binding))
+    md = sc.model
+    x = md.rest_nodes
+    bones = sc.update({"hinge": np.radians(deg)}, meshes=False).bones
+    R = (bones[1] @ np.linalg.inv(md.rest_bones[1]))[:3, :3]
+    mid = len(x) // 2
+    y = x.copy()
+    y[mid + 1:] = y[mid] + (y[mid + 1:] - y[mid]) @ R.T
+    f = node_frames(md.frames, y, bones)
+    v = M.deform_meshes(md.meshes, y, f, np.ones(len(x) - 1), "volume")
+    return int(M.inverted_triangles(md.meshes, y, f, v).sum()), v, y, md.meshes
+
+
+@pytest.mark.parametrize("deg", [30.0, 90.0, 120.0, 150.0, 170.0, 179.0, 180.0])
+def test_a_ring_bound_tendon_folds_without_turning_inside_out(deg):
+    """Where the planes binding turns a folded tendon inside out, the rings binding
+    pinches it at the fold node: no inverted triangle, every vertex finite, and the
+    tube at the fold no wider than the pinch allows (RING_PINCH of the gap to the next
+    ring, along either segment)."""
+    from muscle_ros.model import kernels
+    if deg >= 120.0:
+        assert _folded_tendon("planes", deg)[0] > 0
+    bad, v, y, mm = _folded_tendon("rings", deg)
+    assert bad == 0
+    assert np.isfinite(v).all()
+    mid = len(y) // 2
+    ring = mm.vert_ring
+    at_fold = np.flatnonzero((mm.rings.node == mid) & (mm.rings.kind == kernels.SHARP_RING))
+    assert len(at_fold) == 1
+    r = int(at_fold[0])
+    reach = np.abs((v[ring == r] - y[mid]) @ ((y[mid] - y[mid - 1]) /
+                                                np.linalg.norm(y[mid] - y[mid - 1]))).max()
+    gap = min(np.linalg.norm(v[ring == r - 1].mean(axis=0) - y[mid]),
+              np.linalg.norm(v[ring == r + 1].mean(axis=0) - y[mid]))
+    assert reach <= kernels.RING_PINCH * gap * (1 + 1e-9) + 1e-12

@@ -1,17 +1,20 @@
-"""Where a line folds, which mesh bindings turn inside out: a study, not the shipped rule.
+"""Where a line folds, which mesh bindings turn inside out: a study.
 
 ``python -m muscle_ros.bench.fold_study [--postures 200] [--seed 0]``
 
 The bundled scene's biceps_long folds back on itself from about 75 degrees of shoulder
 flexion (its path, OpenSim's arm26 BIClong, turns by 130-176 degrees at the bound points
 P2 and P3 over segments of 1-7 mm; doc/arm_scene.md, "The biceps_long fold"), and the
-shipped two-plane binding (:func:`muscle_ros.model.kernels.deform_vertices`) turns its
-tube inside out there. This script counts, per muscle, the random postures within the
-joint limits (each from a reset, as ``bench --stage volumes`` draws them) whose mesh has
-an inverted side triangle (:func:`muscle_ros.model.mesh.inverted_triangles`' test) under
+two-plane binding (:func:`muscle_ros.model.kernels.deform_vertices`) turns its tube
+inside out there. This script counts, per muscle, the random postures within the joint
+limits (each from a reset, as ``bench --stage volumes`` draws them) whose mesh has an
+inverted side triangle (:func:`muscle_ros.model.mesh.inverted_triangles`' test) under
 variants of the binding, and each variant's volume ratios:
 
-- ``shipped``: the update's own vertices;
+- ``shipped``: the bundled scene's own meshes (biceps_long bound as rings,
+  :func:`muscle_ros.model.kernels.ring_axes`, which this study led to);
+- ``planes``: every mesh bound to its delimiting planes (the paper's binding, which the
+  other variants change), the update's own vertices;
 - ``thin tendon R``: biceps_long's tendon radius R instead of its 4 mm;
 - ``flatten``: at a node turning by more than 90 degrees, the radial part's component in
   the bend plane scaled by cos(theta / 2) / cos(45 deg) (the ring in the bisecting plane
@@ -27,11 +30,13 @@ variants of the binding, and each variant's volume ratios:
 - ``node rings C`` (biceps_long only, its own rest mesh): rings perpendicular to their
   own segment (frames by parallel transport along the polyline, the end frames' twist
   spread by arc length) plus one ring at every node, the mitre ellipse in the bisecting
-  plane pinched so that its reach along either segment is at most C times the distance
-  to the adjacent ring.
+  plane pinched along its bend-plane axis only, so that its reach along either segment
+  is at most C times the distance to the adjacent ring (the shipped rings binding scales
+  the whole ring instead, only at nodes between two tendon segments, and keeps the
+  interpolated node frames elsewhere).
 
 The variants are evaluated on the update's nodes and frames in numpy (the radial part
-and its blend as the kernel computes them: ``shipped`` is checked against the update's
+and its blend as the kernel computes them: ``planes`` is checked against the update's
 vertices to 1e-12 m). Nothing here is used by an update.
 """
 from __future__ import annotations
@@ -232,6 +237,12 @@ def _node_rings(spec_mesh, tendon, x0, F0, c):
     return deform, tri, _facing(tri, v0, r0) > 0.5
 
 
+def _planes(spec):
+    """The scene with every mesh bound to the delimiting planes (the paper's binding)."""
+    return replace(spec, muscles=[replace(m, mesh=replace(m.mesh, binding="planes"))
+                                  for m in spec.muscles])
+
+
 def _thin(spec, muscle: str, radius: float):
     muscles = [replace(m, mesh=replace(m.mesh, tendon_radius=radius)) if m.name == muscle
                else m for m in spec.muscles]
@@ -246,7 +257,8 @@ def study(scene_path: str | None = None, postures: int = 200, seed: int = 0,
     from ..model.scene import Scene
 
     spec = load_scene_file(scene_path or bundled_scene_path())
-    scene = Scene(spec)
+    bundled = Scene(spec)
+    scene = Scene(_planes(spec))            # the variants are of the two-plane binding
     mm, lines = scene.model.meshes, scene.model.lines
     names = scene.joint_names
     qs = random_postures(scene, postures, seed)
@@ -255,7 +267,7 @@ def study(scene_path: str | None = None, postures: int = 200, seed: int = 0,
     np.maximum.at(reach, mm.bind_node[:, 1], mm.bind_radial)
     tendon = np.zeros(max(mm.n_nodes - 1, 0), bool)
     tendon[mm.bind_node[:, 0]] = mm.vert_tendon
-    variants = ["shipped", "flatten", "flatten + axial + guard"]
+    variants = ["shipped", "planes", "flatten", "flatten + axial + guard"]
     inv = {v: np.zeros(len(mm.vert_adr), int) for v in variants}
     vol = {v: [] for v in variants}
     rest = np.where(mm.closed, mm.rest_volume, 1.0)
@@ -283,6 +295,14 @@ def study(scene_path: str | None = None, postures: int = 200, seed: int = 0,
         for c, (deform, tri, side) in rings.items():
             v, rad = deform(x, F, k_belly)
             prototypes[f"node rings C={c:g}"] += bool(np.any(side & (_facing(tri, v, rad) < 0.0)))
+        bundled.reset()
+        own_v = bundled.update(dict(zip(names, q))).arrays
+        inv["shipped"] += np.bincount(
+            bundled.model.meshes.tri_muscle[M.inverted_triangles(
+                bundled.model.meshes, own_v.nodes, own_v.frames, own_v.vertices)],
+            minlength=len(mm.vert_adr)) > 0
+        vol["shipped"].append(own_v.volumes / np.where(bundled.model.meshes.closed,
+                                                        bundled.model.meshes.rest_volume, 1.0))
         k = M.radial_factor(M.param_elongation(mm, a.elongation), mm.param_tendon, "volume")
         ax, r = _parts(mm, a.nodes, a.frames, k)
         if np.abs(ax + r - a.vertices).max() > 1e-12:
@@ -290,7 +310,7 @@ def study(scene_path: str | None = None, postures: int = 200, seed: int = 0,
         rf = _flatten(mm, lines, a.nodes, r)
         ax2, r2 = _parts(mm, a.nodes, a.frames, k, a.elongation)
         rg = _flatten(mm, lines, a.nodes, r2, guard=(reach * k.max(), tendon))
-        for v, (vx, rad) in zip(variants, [(ax + r, r), (ax + rf, rf), (ax2 + rg, rg)]):
+        for v, (vx, rad) in zip(variants[1:], [(ax + r, r), (ax + rf, rf), (ax2 + rg, rg)]):
             inv[v] += _inverted(mm, vx, rad)
             vol[v].append(M.volumes(mm, vx) / rest)
     out = {"muscles": scene.muscle_names, "postures": postures, "seed": seed,
@@ -300,7 +320,7 @@ def study(scene_path: str | None = None, postures: int = 200, seed: int = 0,
     for name, count in prototypes.items():
         out["variants"][name] = {"biceps_long_inverted": count}
     for radius in thin:
-        sc = Scene(_thin(spec, "biceps_long", radius))
+        sc = Scene(_thin(_planes(spec), "biceps_long", radius))
         j = sc.muscle_names.index("biceps_long")
         count = 0
         for q in qs:

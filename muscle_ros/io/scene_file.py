@@ -22,9 +22,9 @@ import yaml
 
 from ..model.errors import Problem, SceneError, suggest
 from ..model.spec import (FIELD_EFFECTS, FIELD_SHAPES, FIELD_SIDES, FIELD_WRAPS, JOINT_TYPES,
-                          MESH_ELONGATIONS, MESH_PROFILES, SOLVER_MODES, FieldSpec, JointSpec,
-                          MeshSpec, MuscleSpec, NodeSpec, SceneSpec, SegmentSpec, SkeletonSpec,
-                          SolverSpec, field_option_problems)
+                          MESH_BINDINGS, MESH_ELONGATIONS, MESH_PROFILES, SOLVER_MODES,
+                          FieldSpec, JointSpec, MeshSpec, MuscleSpec, NodeSpec, SceneSpec,
+                          SegmentSpec, SkeletonSpec, SolverSpec, field_option_problems)
 from .mesh_files import FORMATS as MESH_FORMATS
 from .mesh_files import MeshFileError, load_mesh
 from .urdf import UrdfError, skeleton_from_urdf
@@ -485,7 +485,7 @@ MUSCLE_KEYS = ("name", "nodes", "segments", "node_mass", "pretension", "drag", "
 NODE_KEYS = ("position", "bone", "bones", "dynamic", "anchor")
 SEGMENT_KEYS = ("stiffness", "damping", "tendon")
 MESH_KEYS = ("profile", "file", "belly_radius", "tendon_radius", "rings", "sides",
-             "elongation")
+             "elongation", "binding")
 
 
 def _spring(r, doc, path, default):
@@ -673,8 +673,14 @@ def _read_mesh(r, doc, path, base_dir) -> MeshSpec | None:
                           minimum=3, maximum=4096)
     spec.elongation = r.string(_get(m, "elongation"), f"{path}.elongation",
                                default=spec.elongation, choices=MESH_ELONGATIONS)
+    spec.binding = r.string(_get(m, "binding"), f"{path}.binding", default=spec.binding,
+                            choices=MESH_BINDINGS)
     if _any_none(spec.belly_radius, spec.tendon_radius, spec.rings, spec.sides,
-                 spec.elongation):
+                 spec.elongation, spec.binding):
+        return None
+    if spec.binding == "rings" and spec.file is not None:
+        r.add(f"{path}.binding", "expected 'planes' for a mesh file: 'rings' places the "
+              "rings of a generated profile", "value")
         return None
     if spec.file is None and spec.rings * spec.sides > MAX_MESH_VERTICES:
         r.add(path, f"expected rings x sides <= {MAX_MESH_VERTICES} vertices, found "

@@ -1290,7 +1290,7 @@ def line_update(
 
 @njit
 def deform_vertices(x, frames, bind_node, bind_weight, bind_local, rest_radial, k, vert_param,
-                    axial, radial, out, parts):
+                    vert_ring, ring_centre, ring_axes_, axial, radial, out, parts):
     """Mesh vertices (V,3) from node positions x (N,3) and frames (N,3,3) (columns X, Y,
     Z): ``v = A + k R`` with the axial part ``A = (1 - w)(x_a + Z_a pz_a) + w (x_b + Z_b pz_b)``
     and the radial part ``R`` the blend ``(1 - w) F_a pxy_a + w F_b pxy_b`` scaled back to
@@ -1309,8 +1309,29 @@ def deform_vertices(x, frames, bind_node, bind_weight, bind_local, rest_radial, 
     With ``parts`` also writes the axial part (k = 0) and the radial part (the
     coefficient of k) to ``axial``/``radial`` (V,3), which the exact-volume rule
     needs. The caller checks the result for non-finite values (one pass over ``out``,
-    :func:`all_finite_within`), which this loop leaves out to stay lean."""
+    :func:`all_finite_within`), which this loop leaves out to stay lean.
+
+    A ring-bound vertex (``vert_ring`` (V,) >= 0; an empty array: none) is its ring's
+    centre plus k times its ring coordinates ``bind_local[v, 0, :2]`` (m) on the ring's
+    axes: ``v = C_r + k (X_r lx + Y_r ly)`` (:func:`ring_axes` gives C (R,3) and the
+    axes (R,3,2))."""
+    has_rings = vert_ring.shape[0] > 0
     for v in range(bind_node.shape[0]):
+        if has_rings and vert_ring[v] >= 0:
+            r = vert_ring[v]
+            lx, ly = bind_local[v, 0, 0], bind_local[v, 0, 1]
+            kv = k[vert_param[v]]
+            r0 = ring_axes_[r, 0, 0] * lx + ring_axes_[r, 0, 1] * ly
+            r1 = ring_axes_[r, 1, 0] * lx + ring_axes_[r, 1, 1] * ly
+            r2 = ring_axes_[r, 2, 0] * lx + ring_axes_[r, 2, 1] * ly
+            out[v, 0] = ring_centre[r, 0] + kv * r0
+            out[v, 1] = ring_centre[r, 1] + kv * r1
+            out[v, 2] = ring_centre[r, 2] + kv * r2
+            if parts:
+                axial[v, 0], axial[v, 1], axial[v, 2] = \
+                    ring_centre[r, 0], ring_centre[r, 1], ring_centre[r, 2]
+                radial[v, 0], radial[v, 1], radial[v, 2] = r0, r1, r2
+            continue
         a = bind_node[v, 0]
         b = bind_node[v, 1]
         wb = bind_weight[v]
@@ -1338,6 +1359,215 @@ def deform_vertices(x, frames, bind_node, bind_weight, bind_local, rest_radial, 
         if parts:
             axial[v, 0], axial[v, 1], axial[v, 2] = a0, a1, a2
             radial[v, 0], radial[v, 1], radial[v, 2] = r0, r1, r2
+
+
+# ----------------------------------------------------------------------------
+# Ring-bound meshes (mesh.py, ``binding: rings``)
+# ----------------------------------------------------------------------------
+SEGMENT_RING, NODE_RING, SHARP_RING = 1, 2, 3     # ring kinds
+RING_PINCH = 0.25           # a sharp node's ring reaches at most this share of the gap to
+                            # its neighbour rings (0.3 gave no inverted triangle on 2,000
+                            # random postures of the bundled biceps_long, 0.35 235 of them)
+
+
+@njit
+def _unit3(a0, a1, a2):
+    n = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    if n > 1e-300:
+        return a0 / n, a1 / n, a2 / n
+    return a0, a1, a2
+
+
+@njit
+def ring_axes(x, frames, m_adr, m_num, r_adr, ring_node, ring_t, ring_kind, ring_radius,
+              ring_param, node_sharp, k, pinch, centre, axes):
+    """Centres (R,3) and in-plane axes (R,3,2) (m; the columns X and Y, scaled) of the
+    rings of the ring-bound muscles, from node positions x (N,3) and frames (N,3,3)
+    (only each muscle's end frames are used).
+
+    Muscle j has nodes ``m_adr[j] : + m_num[j]`` and rings ``r_adr[j] : r_adr[j + 1]``,
+    in order along the line. Each segment gets a frame with Z along it, its X carried
+    from the first end frame by the minimal rotation from segment to segment (parallel
+    transport along the polyline) and turned about the segment by the twist in
+    proportion to arc length: the angle from that transport to the node frames' X,
+    followed node by node from the first end (where it is 0) to the last, so that it is
+    unwrapped as the node frames' twist is. Each inner node gets the frame of its bisecting
+    plane (the two adjacent segment frames turned halfway and averaged); the end nodes
+    take their segment's frame.
+
+    A ring of kind SEGMENT_RING lies on the segment from ``ring_node`` at fraction
+    ``ring_t``: its centre on the chord, its axes the normalised blend of the frames
+    at the segment's ends -- the node's frame, or the segment's own at a sharp node
+    (then the rings next to it stay perpendicular to their segment). A NODE_RING is
+    at its node, in the node's frame. A SHARP_RING (at a node between two tendon
+    segments, ``node_sharp`` (N,)) is the mitre ellipse that joins the two segments'
+    perpendicular rings (its bend-plane axis stretched by 1 / cos(theta / 2) for a turn
+    theta), scaled down as a whole where it would reach along a segment
+    (``rho tan(theta / 2)``, ``rho = ring_radius k[ring_param]``) farther than
+    ``pinch`` times the distance to the nearer neighbour ring: through a fold the tube
+    pinches to the node, which is what keeps it from turning inside out (a tube of
+    radius rho cannot turn by theta at a point, nor within rho tan(theta / 2) of it,
+    without folding over itself)."""
+    for m in range(m_adr.shape[0]):
+        a0, n = m_adr[m], m_num[m]
+        ns = n - 1
+        u = np.empty((ns, 3))
+        X = np.empty((ns, 3))
+        L = np.empty(ns)
+        total = 0.0
+        for q in range(ns):
+            d0, d1, d2 = x[a0 + q + 1, 0] - x[a0 + q, 0], x[a0 + q + 1, 1] - x[a0 + q, 1], \
+                x[a0 + q + 1, 2] - x[a0 + q, 2]
+            ln = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            L[q] = ln
+            total += ln
+            if ln > FRAME_SEG_EPS:
+                u[q, 0], u[q, 1], u[q, 2] = d0 / ln, d1 / ln, d2 / ln
+            elif q > 0:
+                u[q, 0], u[q, 1], u[q, 2] = u[q - 1, 0], u[q - 1, 1], u[q - 1, 2]
+            else:
+                u[q, 0], u[q, 1], u[q, 2] = frames[a0, 0, 2], frames[a0, 1, 2], frames[a0, 2, 2]
+        # parallel transport of the first end's X, segment to segment
+        X[0, 0], X[0, 1], X[0, 2] = _unit3(*rotate_min_vec(
+            frames[a0, 0, 0], frames[a0, 1, 0], frames[a0, 2, 0],
+            frames[a0, 0, 2], frames[a0, 1, 2], frames[a0, 2, 2], u[0, 0], u[0, 1], u[0, 2]))
+        for q in range(1, ns):
+            X[q, 0], X[q, 1], X[q, 2] = _unit3(*rotate_min_vec(
+                X[q - 1, 0], X[q - 1, 1], X[q - 1, 2], u[q - 1, 0], u[q - 1, 1], u[q - 1, 2],
+                u[q, 0], u[q, 1], u[q, 2]))
+        # the twist: the angle from the transported X to the node frames' X, followed node
+        # by node from the first (0 there) to the last end -- each step is small, so the
+        # angle is unwrapped as the node frames' own twist is (a function of the posture,
+        # continuous through half a turn, frames.py) -- then spread by arc length
+        twist = 0.0
+        for i in range(1, n):
+            q = i - 1
+            if i < n - 1:
+                z0, z1, z2 = frames[a0 + i, 0, 2], frames[a0 + i, 1, 2], frames[a0 + i, 2, 2]
+            else:
+                z0, z1, z2 = u[q, 0], u[q, 1], u[q, 2]
+            m0, m1, m2 = _unit3(*rotate_min_vec(X[q, 0], X[q, 1], X[q, 2],
+                                                u[q, 0], u[q, 1], u[q, 2], z0, z1, z2))
+            e0, e1, e2 = _unit3(*rotate_min_vec(
+                frames[a0 + i, 0, 0], frames[a0 + i, 1, 0], frames[a0 + i, 2, 0],
+                frames[a0 + i, 0, 2], frames[a0 + i, 1, 2], frames[a0 + i, 2, 2], z0, z1, z2))
+            y0, y1, y2 = z1 * m2 - z2 * m1, z2 * m0 - z0 * m2, z0 * m1 - z1 * m0
+            step = math.atan2(e0 * y0 + e1 * y1 + e2 * y2, e0 * m0 + e1 * m1 + e2 * m2) - twist
+            twist += step - 2.0 * math.pi * math.floor(step / (2.0 * math.pi) + 0.5)
+        s_acc = 0.0
+        for q in range(ns):
+            ang = twist * (s_acc + 0.5 * L[q]) / max(total, 1e-300)
+            s_acc += L[q]
+            c, sn = math.cos(ang), math.sin(ang)
+            y0 = u[q, 1] * X[q, 2] - u[q, 2] * X[q, 1]
+            y1 = u[q, 2] * X[q, 0] - u[q, 0] * X[q, 2]
+            y2 = u[q, 0] * X[q, 1] - u[q, 1] * X[q, 0]
+            X[q, 0], X[q, 1], X[q, 2] = c * X[q, 0] + sn * y0, c * X[q, 1] + sn * y1, \
+                c * X[q, 2] + sn * y2
+        # node frames (X and Z): the bisecting plane's at inner nodes, the segment's at ends
+        EX = np.empty((n, 3))
+        EZ = np.empty((n, 3))
+        for i in range(n):
+            if i == 0 or i == n - 1:
+                q = 0 if i == 0 else ns - 1
+                for c_ in range(3):
+                    EX[i, c_], EZ[i, c_] = X[q, c_], u[q, c_]
+                continue
+            z0, z1, z2 = u[i - 1, 0] + u[i, 0], u[i - 1, 1] + u[i, 1], u[i - 1, 2] + u[i, 2]
+            if math.sqrt(z0 * z0 + z1 * z1 + z2 * z2) < FOLD_EPS:
+                z0, z1, z2 = X[i - 1, 0], X[i - 1, 1], X[i - 1, 2]
+            z0, z1, z2 = _unit3(z0, z1, z2)
+            p0, p1, p2 = _unit3(*rotate_min_vec(X[i - 1, 0], X[i - 1, 1], X[i - 1, 2],
+                                                u[i - 1, 0], u[i - 1, 1], u[i - 1, 2],
+                                                z0, z1, z2))
+            r0, r1, r2 = _unit3(*rotate_min_vec(X[i, 0], X[i, 1], X[i, 2],
+                                                u[i, 0], u[i, 1], u[i, 2], z0, z1, z2))
+            s0, s1, s2 = p0 + r0, p1 + r1, p2 + r2
+            if math.sqrt(s0 * s0 + s1 * s1 + s2 * s2) < 1e-6:
+                s0, s1, s2 = p0, p1, p2
+            s0, s1, s2 = _unit3(s0, s1, s2)
+            EX[i, 0], EX[i, 1], EX[i, 2] = s0, s1, s2
+            EZ[i, 0], EZ[i, 1], EZ[i, 2] = z0, z1, z2
+        # ring centres first: a sharp ring's pinch needs its neighbours'
+        for r in range(r_adr[m], r_adr[m + 1]):
+            i = ring_node[r]
+            if ring_kind[r] == SEGMENT_RING:
+                t = ring_t[r]
+                for c_ in range(3):
+                    centre[r, c_] = x[i, c_] + t * (x[i + 1, c_] - x[i, c_])
+            else:
+                for c_ in range(3):
+                    centre[r, c_] = x[i, c_]
+        for r in range(r_adr[m], r_adr[m + 1]):
+            i = ring_node[r] - a0
+            kind = ring_kind[r]
+            if kind == SEGMENT_RING:
+                t = ring_t[r]
+                # the frames at the segment's two ends
+                ia, ib = i, i + 1
+                ax0, ax1, ax2 = EX[ia, 0], EX[ia, 1], EX[ia, 2]
+                az0, az1, az2 = EZ[ia, 0], EZ[ia, 1], EZ[ia, 2]
+                bx0, bx1, bx2 = EX[ib, 0], EX[ib, 1], EX[ib, 2]
+                bz0, bz1, bz2 = EZ[ib, 0], EZ[ib, 1], EZ[ib, 2]
+                if node_sharp[a0 + ia]:
+                    ax0, ax1, ax2 = X[i, 0], X[i, 1], X[i, 2]
+                    az0, az1, az2 = u[i, 0], u[i, 1], u[i, 2]
+                if node_sharp[a0 + ib]:
+                    bx0, bx1, bx2 = X[i, 0], X[i, 1], X[i, 2]
+                    bz0, bz1, bz2 = u[i, 0], u[i, 1], u[i, 2]
+                z0, z1, z2 = _unit3((1 - t) * az0 + t * bz0, (1 - t) * az1 + t * bz1,
+                                    (1 - t) * az2 + t * bz2)
+                w0 = (1 - t) * ax0 + t * bx0
+                w1 = (1 - t) * ax1 + t * bx1
+                w2 = (1 - t) * ax2 + t * bx2
+                wz = w0 * z0 + w1 * z1 + w2 * z2
+                w0, w1, w2 = _unit3(w0 - wz * z0, w1 - wz * z1, w2 - wz * z2)
+                scale_x = scale_y = 1.0
+                nb0 = nb1 = nb2 = 0.0
+                stretch = 1.0
+            else:
+                z0, z1, z2 = EZ[i, 0], EZ[i, 1], EZ[i, 2]
+                w0, w1, w2 = EX[i, 0], EX[i, 1], EX[i, 2]
+                scale_x = scale_y = 1.0
+                nb0 = nb1 = nb2 = 0.0
+                stretch = 1.0
+                if kind == SHARP_RING:
+                    cos_t = u[i - 1, 0] * u[i, 0] + u[i - 1, 1] * u[i, 1] + u[i - 1, 2] * u[i, 2]
+                    sin_h = math.sqrt(max(0.5 * (1.0 - cos_t), 0.0))
+                    cos_h = math.sqrt(max(0.5 * (1.0 + cos_t), 0.0))
+                    gap = math.inf
+                    for rr in (r - 1, r + 1):
+                        if r_adr[m] <= rr < r_adr[m + 1]:
+                            g0 = centre[rr, 0] - centre[r, 0]
+                            g1 = centre[rr, 1] - centre[r, 1]
+                            g2 = centre[rr, 2] - centre[r, 2]
+                            gap = min(gap, math.sqrt(g0 * g0 + g1 * g1 + g2 * g2))
+                    rho = ring_radius[r] * k[ring_param[r]]
+                    if cos_h < 1e-9:
+                        p = 0.0
+                    else:
+                        reach = rho * sin_h / cos_h
+                        p = min(1.0, pinch * gap / reach) if reach > 0.0 else 1.0
+                        stretch = 1.0 / cos_h
+                        nb0, nb1, nb2 = _unit3(u[i, 0] - u[i - 1, 0], u[i, 1] - u[i - 1, 1],
+                                               u[i, 2] - u[i - 1, 2])
+                    scale_x = scale_y = p
+            y0, y1, y2 = z1 * w2 - z2 * w1, z2 * w0 - z0 * w2, z0 * w1 - z1 * w0
+            if scale_x == 0.0:
+                for c_ in range(3):
+                    axes[r, c_, 0] = 0.0
+                    axes[r, c_, 1] = 0.0
+                continue
+            # the mitre: the bend-plane component stretched (none elsewhere)
+            dx = (stretch - 1.0) * (nb0 * w0 + nb1 * w1 + nb2 * w2)
+            dy = (stretch - 1.0) * (nb0 * y0 + nb1 * y1 + nb2 * y2)
+            axes[r, 0, 0] = scale_x * (w0 + dx * nb0)
+            axes[r, 1, 0] = scale_x * (w1 + dx * nb1)
+            axes[r, 2, 0] = scale_x * (w2 + dx * nb2)
+            axes[r, 0, 1] = scale_y * (y0 + dy * nb0)
+            axes[r, 1, 1] = scale_y * (y1 + dy * nb1)
+            axes[r, 2, 1] = scale_y * (y2 + dy * nb2)
+    return centre, axes
 
 
 # ----------------------------------------------------------------------------

@@ -35,6 +35,23 @@ half-way for a turn phi: a segment twisted by 77 degrees lost a quarter of its
 volume); scaled back to its rest length (``bind_radial``) the blend is a normalised
 interpolation of the rotation, and at rest the mesh is exactly the rest mesh.
 
+Ring binding (``MeshSpec.binding == "rings"``, generated profiles only): for lines
+that fold back on themselves, where a tube bound to the planes turns inside out (a ring
+in the bisecting plane of a sharp node reaches back along a segment shorter than its
+radius, and a band of triangles spans the fold with no vertex on it). The rest mesh is
+``rings`` placed by :func:`ring_places` -- one at every node, the others evenly along
+each segment -- and every posture places them again on the line
+(:func:`.kernels.ring_axes`): a ring's centre on its chord, its axes the normalised blend
+of the frames at its segment's ends, each vertex ``v = C_r + k (X_r lx + Y_r ly)`` with
+its rest ring coordinates (lx, ly). At a node between two tendon segments the frame
+at that end is the segment's own (perpendicular rings), and the node's ring is the mitre
+of the two tubes, shrunk as a whole to reach along either segment at most RING_PINCH of
+the way to the next ring: through a fold the tube pinches to the node. The frames are
+the rings' own: parallel transport along the polyline from the first end frame, turned
+by the node frames' twist (followed node by node, so unwrapped as theirs is) spread by
+arc length; a function of the nodes and the node frames. The rest mesh is exactly the
+mesh at rest.
+
 Isotonic contraction: the per-segment elongation ``e`` (current length /
 relaxed rest length) is interpolated along the line by a cubic spline, giving
 each vertex its own elongation at its rest arc length ``s_v = S_a + w L_a``.
@@ -98,7 +115,7 @@ Units: metres, m^3. Colours: (V, 4) float32 RGBA in [0, 1].
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -242,6 +259,14 @@ def tube_mesh(nodes, frames, seg_tendon, profile="fusiform", belly_radius=0.01,
     ring = (np.cos(a)[None, :, None] * xa[:, None, :] + np.sin(a)[None, :, None] * ya[:, None, :])
     verts = np.concatenate([(centre[:, None, :] + r[:, None, None] * ring).reshape(-1, 3),
                             x[[0, -1]]])
+    return verts, tube_triangles(rings, sides)
+
+
+def tube_triangles(rings: int, sides: int) -> np.ndarray:
+    """The triangles (2 sides (rings - 1) + 2 sides, 3) int64 of a closed tube of
+    ``rings`` rings of ``sides`` vertices (vertex ``r * sides + i``) and two cap centres
+    (the last two vertices), oriented outward for rings ordered along +Z with angles
+    from X toward Y."""
     rr, ii = np.meshgrid(np.arange(rings - 1), np.arange(sides), indexing="ij")
     v00 = rr * sides + ii
     v01 = rr * sides + (ii + 1) % sides
@@ -253,7 +278,7 @@ def tube_mesh(nodes, frames, seg_tendon, profile="fusiform", belly_radius=0.01,
     cap0 = np.stack([np.full(sides, c0), (i + 1) % sides, i], -1)
     last = (rings - 1) * sides
     cap1 = np.stack([np.full(sides, c1), last + i, last + (i + 1) % sides], -1)
-    return verts, np.concatenate([side_tris, cap0, cap1]).astype(np.int64)
+    return np.concatenate([side_tris, cap0, cap1]).astype(np.int64)
 
 
 # ----------------------------------------------------------------------------
@@ -294,6 +319,65 @@ def bind_vertices(vertices, nodes, frames):
     return seg, w, np.stack([la, lb], axis=1)
 
 
+@dataclass(frozen=True)
+class RingLayout:
+    """The rings of the ring-bound muscles (``binding: rings``): R rings in all, in order
+    along each muscle's line (what :func:`.kernels.ring_axes` places every posture).
+
+    m_adr, m_num : (Mr,) int     each ring-bound muscle's first node and node count
+    adr : (Mr + 1,) int          its rings: ``adr[j] : adr[j + 1]``
+    node : (R,) int              a segment ring's first node, or a node ring's node (global)
+    t : (R,) float               a segment ring's fraction along its segment (0 at nodes)
+    kind : (R,) int              kernels.SEGMENT_RING, NODE_RING or SHARP_RING
+    radius : (R,) m              the profile's radius at the ring (rest)
+    param : (R,) int             the vertex parameter of the ring (its radial factor)
+    node_sharp : (N,) bool       the inner nodes between two tendon segments of such a muscle
+    """
+
+    m_adr: np.ndarray
+    m_num: np.ndarray
+    adr: np.ndarray
+    node: np.ndarray
+    t: np.ndarray
+    kind: np.ndarray
+    radius: np.ndarray
+    param: np.ndarray
+    node_sharp: np.ndarray
+
+
+def ring_places(node_s, seg_tendon, rings: int):
+    """Where a ring-bound tube has its rings along a rest line: one at every node and
+    ``ceil(L / step) - 1`` evenly along each segment of rest length L, ``step`` the line's
+    length over ``rings - 1``. node_s : (n,) m arc length of the nodes; seg_tendon :
+    (n-1,) bool. Returns (node (R,) int: the ring's node or its segment's first node,
+    t (R,) fraction along the segment, kind (R,) int, s (R,) m rest arc length,
+    tendon (R,) bool: a tendon ring keeps its radius)."""
+    n = len(node_s)
+    L = np.diff(node_s)
+    tendon = np.asarray(seg_tendon, dtype=bool)
+    step = node_s[-1] / max(rings - 1, 1)
+    node, t, kind = [], [], []
+    for q in range(n):
+        sharp = 0 < q < n - 1 and tendon[q - 1] and tendon[q]
+        node.append(q)
+        t.append(0.0)
+        kind.append(kernels.SHARP_RING if sharp else kernels.NODE_RING)
+        if q == n - 1:
+            break
+        m = max(1, int(np.ceil(L[q] / step))) if step > 0 else 1
+        node += [q] * (m - 1)
+        t += [j / m for j in range(1, m)]
+        kind += [kernels.SEGMENT_RING] * (m - 1)
+    node, t, kind = np.array(node, dtype=np.int64), np.array(t), np.array(kind, dtype=np.int64)
+    seg = np.minimum(node, n - 2)
+    at = kind != kernels.SEGMENT_RING
+    s = np.where(at, node_s[node], node_s[seg] + t * L[seg])
+    # a node ring is tendon where both its segments are (an end ring: its one segment)
+    before, after = tendon[np.maximum(node - 1, 0)], tendon[seg]
+    ends = (node == 0) | (node == n - 1)
+    return node, t, kind, s, np.where(at & ~ends, before & after, after)
+
+
 # ----------------------------------------------------------------------------
 # The compiled model
 # ----------------------------------------------------------------------------
@@ -331,6 +415,11 @@ class MeshModel:
     pool : sparse (N-1, N-1) or None
                                    the segment elongations the spline takes, ``pool @ e``
                                    (None: ``e`` itself, no muscle pools)
+    rings : RingLayout or None     the rings of ``binding: rings`` muscles (None: none)
+    vert_ring : (V,) int32         a ring-bound vertex's ring (-1: bound to planes); empty
+                                   when no muscle is ring-bound. Its ``bind_local[:, 0, :2]``
+                                   are its ring coordinates (m), ``bind_node``/``bind_weight``
+                                   its segment and fraction, ``bind_radial`` its ring radius
     """
 
     muscle_names: list
@@ -360,6 +449,8 @@ class MeshModel:
     rest_volume: np.ndarray
     tri_side: np.ndarray | None = None
     pool: object = None
+    rings: RingLayout | None = None
+    vert_ring: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
 
     @property
     def n_vertices(self) -> int:
@@ -455,26 +546,36 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
     c_blocks, e_rows, e_cols, e_vals = [], [], [], []
     p_s, p_tend, p_mus, v_par = [], [], [], []
     vert_adr, vert_num, tri_adr, tri_num, closed = [], [], [], [], []
+    r_parts = []
     v_off = t_off = g_off = u_off = 0
     for m in range(m_count):
         a, n = int(adr[m]), int(num[m])
         xm, fm_ = x[a:a + n], fr[a:a + n]
         tendon = tendon_all[a:a + n - 1]
-        v, t = _mesh_of(meshes[m], xm, fm_, tendon)
+        seg_len = np.linalg.norm(np.diff(xm, axis=0), axis=1)
+        node_s = np.concatenate([[0.0], np.cumsum(seg_len)])
+        ringed = getattr(meshes[m], "binding", "planes") == "rings"
+        if ringed:
+            rt = _ring_tube(meshes[m], xm, fm_, tendon, node_s)
+            v, t = rt["vertices"], rt["triangles"]
+        else:
+            v, t = _mesh_of(meshes[m], xm, fm_, tendon)
         vert_adr.append(v_off)
         vert_num.append(len(v))
         tri_adr.append(t_off)
         tri_num.append(len(t))
         closed.append(is_closed(t) if len(t) else False)
-        seg_len = np.linalg.norm(np.diff(xm, axis=0), axis=1)
-        node_s = np.concatenate([[0.0], np.cumsum(seg_len)])
         cmat, _, _ = _spline_rows(node_s, np.zeros(0), spline)
         c_blocks.append((g_off, a, cmat))
         if len(v):
-            seg, w, loc = bind_vertices(v, xm, fm_)
-            s = node_s[seg] + w * seg_len[seg]
+            if ringed:
+                seg, w, loc, s, v_tendon = rt["seg"], rt["w"], rt["local"], rt["s"], rt["tendon"]
+            else:
+                seg, w, loc = bind_vertices(v, xm, fm_)
+                s = node_s[seg] + w * seg_len[seg]
+                v_tendon = tendon[seg]
             # distinct (tendon, arc length) pairs: s quantised to PARAM_STEP
-            key = np.stack([tendon[seg].astype(np.int64),
+            key = np.stack([v_tendon.astype(np.int64),
                             np.round(s / PARAM_STEP).astype(np.int64)], 1)
             ukey, inv = np.unique(key, axis=0, return_inverse=True)
             us = np.clip(ukey[:, 1] * PARAM_STEP, node_s[0], node_s[-1])
@@ -495,7 +596,9 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
             b_w.append(w)
             b_loc.append(loc)
             v_s.append(s)
-            v_tend.append(tendon[seg])
+            v_tend.append(v_tendon)
+            if ringed:
+                r_parts.append((m, a, n, rt, inv.ravel()[rt["ring_first"]] + u_off, v_off, len(v)))
             u_off += len(us)
         g_off += cmat.shape[0] // 4
         v_off += len(v)
@@ -526,6 +629,10 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
                          shape=(u_off, 4 * g_off))
     direct = (emap @ cmap).tocsr()
     ops = [direct] if direct.nnz <= emap.nnz + cmap.nnz else [cmap, emap]
+    rings, vert_ring, radial = _ring_layout(r_parts, N, v_off)
+    bind_radial = _rest_radial(fr, bind_node, w, loc)
+    if rings is not None:
+        bind_radial[vert_ring >= 0] = radial[vert_ring >= 0]
     mm = MeshModel(muscle_names=list(line_model.muscle_names), n_nodes=N,
                    vert_adr=np.array(vert_adr, dtype=np.intp),
                    vert_num=np.array(vert_num, dtype=np.intp),
@@ -534,15 +641,79 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
                    triangles=triangles, tri_t=np.ascontiguousarray(triangles.T),
                    vert_muscle=cat(vm, (0,), np.intp), tri_muscle=cat(tm, (0,), np.int32),
                    bind_node=bind_node, bind_weight=w, bind_local=loc,
-                   bind_radial=_rest_radial(fr, bind_node, w, loc), vert_s=cat(v_s, (0,)),
+                   bind_radial=bind_radial, vert_s=cat(v_s, (0,)),
                    vert_tendon=cat(v_tend, (0,), bool), vert_param=cat(v_par, (0,), np.int32),
                    param_s=cat(p_s, (0,)), param_tendon=cat(p_tend, (0,), bool),
                    param_muscle=cat(p_mus, (0,), np.intp), spline=ops,
                    spline_kind=spline, closed=np.array(closed, dtype=bool),
-                   rest_volume=np.zeros(m_count))
+                   rest_volume=np.zeros(m_count), rings=rings, vert_ring=vert_ring)
     mm = replace(mm, rest_volume=volumes(mm, rest_v),
                  pool=_belly_pool(mm, x, adr, num, tendon_all, meshes))
     return replace(mm, tri_side=_facing(mm, rest_v, x, fr) > 0.5)
+
+
+def _ring_tube(spec, x, frames, tendon, node_s):
+    """One ``binding: rings`` muscle's rest mesh and binding, from its rest line x (n, 3),
+    frames (n, 3, 3), seg_tendon (n-1,) and node arc lengths (n,): its rings
+    (:func:`ring_places`), ``sides`` vertices each on the profile's radius, and the two cap
+    centres; the rest vertices are what :func:`.kernels.ring_axes` gives at the rest line
+    (so the rest mesh is exactly the mesh at rest). Returns a dict: vertices (V, 3),
+    triangles (T, 3), per vertex ring (V,) (local), seg (V,), w (V,), local (V, 2, 3),
+    s (V,), tendon (V,); per ring node, t, kind, radius, ring_first (its first vertex)."""
+    n = len(x)
+    node, t, kind, s_ring, tendon_ring = ring_places(node_s, tendon, spec.rings)
+    R, sides = len(node), spec.sides
+    radius = radius_profile(s_ring, node_s, tendon, spec.profile or "fusiform",
+                            spec.belly_radius, spec.tendon_radius)
+    a = 2.0 * np.pi * np.arange(sides) / sides
+    ring = np.concatenate([np.repeat(np.arange(R), sides), [0, R - 1]])
+    lx = np.concatenate([(radius[:, None] * np.cos(a)[None]).ravel(), [0.0, 0.0]])
+    ly = np.concatenate([(radius[:, None] * np.sin(a)[None]).ravel(), [0.0, 0.0]])
+    sharp = np.zeros(n, dtype=bool)
+    sharp[node[kind == kernels.SHARP_RING]] = True
+    c, ax = kernels.ring_axes(np.ascontiguousarray(x), np.ascontiguousarray(frames),
+                              np.array([0]), np.array([n]), np.array([0, R]), node, t, kind,
+                              radius, np.zeros(R, dtype=np.int64), sharp, np.ones(1),
+                              kernels.RING_PINCH, np.empty((R, 3)), np.empty((R, 3, 2)))
+    verts = c[ring] + ax[ring, :, 0] * lx[:, None] + ax[ring, :, 1] * ly[:, None]
+    local = np.zeros((len(ring), 2, 3))
+    local[:, :, 0], local[:, :, 1] = lx[:, None], ly[:, None]
+    seg = np.minimum(node, n - 2)
+    w = np.where(kind == kernels.SEGMENT_RING, t, np.where(node == n - 1, 1.0, 0.0))
+    return dict(vertices=verts, triangles=tube_triangles(R, sides), ring=ring, seg=seg[ring],
+                w=w[ring], local=local, s=s_ring[ring], tendon=tendon_ring[ring], node=node,
+                t=t, kind=kind, radius=radius, ring_first=np.arange(R) * sides,
+                radial=np.hypot(lx, ly))
+
+
+def _ring_layout(parts, n_nodes, n_vertices):
+    """The scene's RingLayout, each vertex's ring (V,) int32 and its ring radius (V,)
+    from the ring-bound muscles' (m, node adr, node num, ring tube, ring params, vertex
+    adr, vertex count); (None, empty, None) when there are none."""
+    if not parts:
+        return None, np.zeros(0, dtype=np.int32), None
+    vert_ring = np.full(n_vertices, -1, dtype=np.int32)
+    radial = np.zeros(n_vertices)
+    sharp = np.zeros(n_nodes, dtype=bool)
+    r_adr, nodes, ts, kinds, radii, params = [0], [], [], [], [], []
+    for _m, a, _n, rt, par, v0, nv in parts:
+        vert_ring[v0:v0 + nv] = rt["ring"] + r_adr[-1]
+        radial[v0:v0 + nv] = rt["radial"]
+        nodes.append(rt["node"] + a)
+        sharp[rt["node"][rt["kind"] == kernels.SHARP_RING] + a] = True
+        ts.append(rt["t"])
+        kinds.append(rt["kind"])
+        radii.append(rt["radius"])
+        params.append(par)
+        r_adr.append(r_adr[-1] + len(rt["node"]))
+    layout = RingLayout(m_adr=np.array([p[1] for p in parts], dtype=np.int64),
+                        m_num=np.array([p[2] for p in parts], dtype=np.int64),
+                        adr=np.array(r_adr, dtype=np.int64),
+                        node=np.concatenate(nodes).astype(np.int64), t=np.concatenate(ts),
+                        kind=np.concatenate(kinds).astype(np.int64),
+                        radius=np.concatenate(radii), param=np.concatenate(params).astype(np.int64),
+                        node_sharp=sharp)
+    return layout, vert_ring, radial
 
 
 def _belly_pool(mm, x, adr, num, tendon, meshes):
@@ -642,17 +813,34 @@ def radial_factor(vertex_e, tendon, rule="volume") -> np.ndarray:
     return k
 
 
+_NO_RINGS = (np.zeros((0, 3)), np.zeros((0, 3, 2)))
+
+
+def ring_frames(mesh_model: MeshModel, x, frames, k):
+    """Centres (R, 3) and axes (R, 3, 2) of the ring-bound muscles' rings at nodes x (N, 3)
+    and frames (N, 3, 3), k (U,) the parameters' radial factors (a sharp node's ring is
+    pinched on its radius times k; :func:`.kernels.ring_axes`). Empty when none."""
+    rl = mesh_model.rings
+    if rl is None:
+        return _NO_RINGS
+    R = len(rl.node)
+    return kernels.ring_axes(x, frames, rl.m_adr, rl.m_num, rl.adr, rl.node, rl.t, rl.kind,
+                             rl.radius, rl.param, rl.node_sharp, k, kernels.RING_PINCH,
+                             np.empty((R, 3)), np.empty((R, 3, 2)))
+
+
 def _deform(mm, x, frames, k, parts=False):
     """(vertices, axial parts, radial parts), each (V, 3): v = axial + k radial, k (U,)
     per vertex parameter (the parts only with ``parts``, else None)."""
     V = mm.n_vertices
     out = np.empty((V, 3))
     axial, radial = (np.empty((V, 3)), np.empty((V, 3))) if parts else (out, out)
-    kernels.deform_vertices(np.ascontiguousarray(x, dtype=np.float64),
-                            np.ascontiguousarray(frames, dtype=np.float64), mm.bind_node,
-                            mm.bind_weight, mm.bind_local, mm.bind_radial, k, mm.vert_param,
-                            axial, radial, out,
-                            parts)
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    frames = np.ascontiguousarray(frames, dtype=np.float64)
+    centre, ring_ax = ring_frames(mm, x, frames, k)
+    kernels.deform_vertices(x, frames, mm.bind_node, mm.bind_weight, mm.bind_local,
+                            mm.bind_radial, k, mm.vert_param, mm.vert_ring, centre, ring_ax,
+                            axial, radial, out, parts)
     return (out, axial, radial) if parts else (out, None, None)
 
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["JOINT_TYPES", "FIELD_SHAPES", "FIELD_EFFECTS", "FIELD_WRAPS", "FIELD_SIDES",
-           "MESH_PROFILES", "MESH_ELONGATIONS", "SOLVER_MODES",
+           "MESH_PROFILES", "MESH_ELONGATIONS", "MESH_BINDINGS", "SOLVER_MODES",
            "JointSpec", "SkeletonSpec", "NodeSpec", "SegmentSpec", "MeshSpec", "MuscleSpec",
            "FieldSpec", "SolverSpec", "SceneSpec", "field_option_problems"]
 
@@ -39,6 +39,10 @@ MESH_PROFILES = ("fusiform", "cylinder")
 #: Where a mesh takes its line's length change: each segment its own (the paper's), or the
 #: belly as one (for lines whose path points are bound to bones).
 MESH_ELONGATIONS = ("segment", "belly")
+#: How a generated mesh follows its line: bound to the delimiting planes of its nodes (the
+#: paper's), or as rings placed on the line every posture, with a ring at every node and
+#: the tube pinched through folds of its tendons (for lines that fold back on themselves).
+MESH_BINDINGS = ("planes", "rings")
 #: How the action lines are solved.
 SOLVER_MODES = ("quasi_static", "dynamic")
 
@@ -103,6 +107,7 @@ class MeshSpec:
     rings: int = 24
     sides: int = 16
     elongation: str = "segment"   # MESH_ELONGATIONS
+    binding: str = "planes"       # MESH_BINDINGS (rings: a generated profile only)
     vertices: np.ndarray | None = field(default=None, compare=False, repr=False)
     triangles: np.ndarray | None = field(default=None, compare=False, repr=False)
 
