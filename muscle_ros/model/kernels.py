@@ -1365,9 +1365,10 @@ def deform_vertices(x, frames, bind_node, bind_weight, bind_local, rest_radial, 
 # Ring-bound meshes (mesh.py, ``binding: rings``)
 # ----------------------------------------------------------------------------
 SEGMENT_RING, NODE_RING, SHARP_RING = 1, 2, 3     # ring kinds
-RING_PINCH = 0.25           # a sharp node's ring reaches at most this share of the gap to
-                            # its neighbour rings (0.3 gave no inverted triangle on 2,000
-                            # random postures of the bundled biceps_long, 0.35 235 of them)
+RING_PINCH = 0.25           # a sharp node's ring reaches at most this share (times
+                            # cos(theta / 2)) of the gap to its neighbour rings (without the
+                            # cosine: 0.3 gave no inverted triangle on 2,000 random postures
+                            # of the bundled biceps_long, 0.35 235 of them)
 
 
 @njit
@@ -1387,13 +1388,14 @@ def ring_axes(x, frames, m_adr, m_num, r_adr, ring_node, ring_t, ring_kind, ring
 
     Muscle j has nodes ``m_adr[j] : + m_num[j]`` and rings ``r_adr[j] : r_adr[j + 1]``,
     in order along the line. Each segment gets a frame with Z along it, its X carried
-    from the first end frame by the minimal rotation from segment to segment (parallel
-    transport along the polyline) and turned about the segment by the twist in
-    proportion to arc length: the angle from that transport to the node frames' X,
-    followed node by node from the first end (where it is 0) to the last, so that it is
-    unwrapped as the node frames' twist is. Each inner node gets the frame of its bisecting
-    plane (the two adjacent segment frames turned halfway and averaged); the end nodes
-    take their segment's frame.
+    from the first end frame from segment to segment (parallel transport along the
+    polyline, each step the two minimal rotations through the node's Z, at most 90
+    degrees each) and turned about the segment by the twist in proportion to arc
+    length: the angle from that transport to the node frames' X, followed node by node
+    from the first end (where it is 0) to the last, so that it is unwrapped as the node
+    frames' twist is. Each inner node gets the frame of its bisecting plane (Z the node
+    frame's, X the two adjacent segment frames' turned onto it and averaged); the end
+    nodes take their segment's frame.
 
     A ring of kind SEGMENT_RING lies on the segment from ``ring_node`` at fraction
     ``ring_t``: its centre on the chord, its axes the normalised blend of the frames
@@ -1404,10 +1406,10 @@ def ring_axes(x, frames, m_adr, m_num, r_adr, ring_node, ring_t, ring_kind, ring
     perpendicular rings (its bend-plane axis stretched by 1 / cos(theta / 2) for a turn
     theta), scaled down as a whole where it would reach along a segment
     (``rho tan(theta / 2)``, ``rho = ring_radius k[ring_param]``) farther than
-    ``pinch`` times the distance to the nearer neighbour ring: through a fold the tube
-    pinches to the node, which is what keeps it from turning inside out (a tube of
-    radius rho cannot turn by theta at a point, nor within rho tan(theta / 2) of it,
-    without folding over itself)."""
+    ``pinch cos(theta / 2)`` times the distance to the nearer neighbour ring: through a
+    fold the tube pinches to the node (to a point at 180 degrees), which is what keeps
+    it from turning inside out (a tube of radius rho cannot turn by theta at a point,
+    nor within rho tan(theta / 2) of it, without folding over itself)."""
     for m in range(m_adr.shape[0]):
         a0, n = m_adr[m], m_num[m]
         ns = n - 1
@@ -1432,9 +1434,14 @@ def ring_axes(x, frames, m_adr, m_num, r_adr, ring_node, ring_t, ring_kind, ring
             frames[a0, 0, 0], frames[a0, 1, 0], frames[a0, 2, 0],
             frames[a0, 0, 2], frames[a0, 1, 2], frames[a0, 2, 2], u[0, 0], u[0, 1], u[0, 2]))
         for q in range(1, ns):
+            # in two half-turns through the node's Z (its bisecting plane's normal): each is
+            # at most 90 degrees, so a fold near 180 degrees never meets the antiparallel
+            # branch of the minimal rotation, which would flip X
+            z0, z1, z2 = frames[a0 + q, 0, 2], frames[a0 + q, 1, 2], frames[a0 + q, 2, 2]
+            h0, h1, h2 = rotate_min_vec(X[q - 1, 0], X[q - 1, 1], X[q - 1, 2],
+                                        u[q - 1, 0], u[q - 1, 1], u[q - 1, 2], z0, z1, z2)
             X[q, 0], X[q, 1], X[q, 2] = _unit3(*rotate_min_vec(
-                X[q - 1, 0], X[q - 1, 1], X[q - 1, 2], u[q - 1, 0], u[q - 1, 1], u[q - 1, 2],
-                u[q, 0], u[q, 1], u[q, 2]))
+                h0, h1, h2, z0, z1, z2, u[q, 0], u[q, 1], u[q, 2]))
         # the twist: the angle from the transported X to the node frames' X, followed node
         # by node from the first (0 there) to the last end -- each step is small, so the
         # angle is unwrapped as the node frames' own twist is (a function of the posture,
@@ -1473,10 +1480,7 @@ def ring_axes(x, frames, m_adr, m_num, r_adr, ring_node, ring_t, ring_kind, ring
                 for c_ in range(3):
                     EX[i, c_], EZ[i, c_] = X[q, c_], u[q, c_]
                 continue
-            z0, z1, z2 = u[i - 1, 0] + u[i, 0], u[i - 1, 1] + u[i, 1], u[i - 1, 2] + u[i, 2]
-            if math.sqrt(z0 * z0 + z1 * z1 + z2 * z2) < FOLD_EPS:
-                z0, z1, z2 = X[i - 1, 0], X[i - 1, 1], X[i - 1, 2]
-            z0, z1, z2 = _unit3(z0, z1, z2)
+            z0, z1, z2 = _unit3(frames[a0 + i, 0, 2], frames[a0 + i, 1, 2], frames[a0 + i, 2, 2])
             p0, p1, p2 = _unit3(*rotate_min_vec(X[i - 1, 0], X[i - 1, 1], X[i - 1, 2],
                                                 u[i - 1, 0], u[i - 1, 1], u[i - 1, 2],
                                                 z0, z1, z2))
@@ -1522,15 +1526,13 @@ def ring_axes(x, frames, m_adr, m_num, r_adr, ring_node, ring_t, ring_kind, ring
                 w2 = (1 - t) * ax2 + t * bx2
                 wz = w0 * z0 + w1 * z1 + w2 * z2
                 w0, w1, w2 = _unit3(w0 - wz * z0, w1 - wz * z1, w2 - wz * z2)
-                scale_x = scale_y = 1.0
+                p = along = 1.0
                 nb0 = nb1 = nb2 = 0.0
-                stretch = 1.0
             else:
                 z0, z1, z2 = EZ[i, 0], EZ[i, 1], EZ[i, 2]
                 w0, w1, w2 = EX[i, 0], EX[i, 1], EX[i, 2]
-                scale_x = scale_y = 1.0
+                p = along = 1.0
                 nb0 = nb1 = nb2 = 0.0
-                stretch = 1.0
                 if kind == SHARP_RING:
                     cos_t = u[i - 1, 0] * u[i, 0] + u[i - 1, 1] * u[i, 1] + u[i - 1, 2] * u[i, 2]
                     sin_h = math.sqrt(max(0.5 * (1.0 - cos_t), 0.0))
@@ -1543,30 +1545,30 @@ def ring_axes(x, frames, m_adr, m_num, r_adr, ring_node, ring_t, ring_kind, ring
                             g2 = centre[rr, 2] - centre[r, 2]
                             gap = min(gap, math.sqrt(g0 * g0 + g1 * g1 + g2 * g2))
                     rho = ring_radius[r] * k[ring_param[r]]
-                    if cos_h < 1e-9:
-                        p = 0.0
+                    # the mitre's reach along a segment is rho tan(theta / 2): the whole ring
+                    # is scaled by p = min(1, lim / reach), its bend-plane axis by
+                    # p / cos(theta / 2), lim = pinch gap cos(theta / 2): the pinch tightens
+                    # toward a 180-degree fold, where the ring shrinks continuously to a
+                    # point (not to a flat segment along the line)
+                    lim = pinch * gap * cos_h
+                    if rho * sin_h > lim * cos_h:
+                        p = lim * cos_h / (rho * sin_h)
+                        along = lim / (rho * sin_h)
                     else:
-                        reach = rho * sin_h / cos_h
-                        p = min(1.0, pinch * gap / reach) if reach > 0.0 else 1.0
-                        stretch = 1.0 / cos_h
-                        nb0, nb1, nb2 = _unit3(u[i, 0] - u[i - 1, 0], u[i, 1] - u[i - 1, 1],
-                                               u[i, 2] - u[i - 1, 2])
-                    scale_x = scale_y = p
+                        p = 1.0
+                        along = 1.0 / max(cos_h, 1e-300)
+                    nb0, nb1, nb2 = _unit3(u[i, 0] - u[i - 1, 0], u[i, 1] - u[i - 1, 1],
+                                           u[i, 2] - u[i - 1, 2])
             y0, y1, y2 = z1 * w2 - z2 * w1, z2 * w0 - z0 * w2, z0 * w1 - z1 * w0
-            if scale_x == 0.0:
-                for c_ in range(3):
-                    axes[r, c_, 0] = 0.0
-                    axes[r, c_, 1] = 0.0
-                continue
-            # the mitre: the bend-plane component stretched (none elsewhere)
-            dx = (stretch - 1.0) * (nb0 * w0 + nb1 * w1 + nb2 * w2)
-            dy = (stretch - 1.0) * (nb0 * y0 + nb1 * y1 + nb2 * y2)
-            axes[r, 0, 0] = scale_x * (w0 + dx * nb0)
-            axes[r, 1, 0] = scale_x * (w1 + dx * nb1)
-            axes[r, 2, 0] = scale_x * (w2 + dx * nb2)
-            axes[r, 0, 1] = scale_y * (y0 + dy * nb0)
-            axes[r, 1, 1] = scale_y * (y1 + dy * nb1)
-            axes[r, 2, 1] = scale_y * (y2 + dy * nb2)
+            # scaled by p, the bend-plane component by ``along`` (1 and 1 but at sharp rings)
+            dx = (along - p) * (nb0 * w0 + nb1 * w1 + nb2 * w2)
+            dy = (along - p) * (nb0 * y0 + nb1 * y1 + nb2 * y2)
+            axes[r, 0, 0] = p * w0 + dx * nb0
+            axes[r, 1, 0] = p * w1 + dx * nb1
+            axes[r, 2, 0] = p * w2 + dx * nb2
+            axes[r, 0, 1] = p * y0 + dy * nb0
+            axes[r, 1, 1] = p * y1 + dy * nb1
+            axes[r, 2, 1] = p * y2 + dy * nb2
     return centre, axes
 
 

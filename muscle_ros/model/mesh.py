@@ -45,9 +45,10 @@ each segment -- and every posture places them again on the line
 of the frames at its segment's ends, each vertex ``v = C_r + k (X_r lx + Y_r ly)`` with
 its rest ring coordinates (lx, ly). At a node between two tendon segments the frame
 at that end is the segment's own (perpendicular rings), and the node's ring is the mitre
-of the two tubes, shrunk as a whole to reach along either segment at most RING_PINCH of
-the way to the next ring: through a fold the tube pinches to the node. The frames are
-the rings' own: parallel transport along the polyline from the first end frame, turned
+of the two tubes, shrunk as a whole to reach along either segment at most RING_PINCH
+cos(theta / 2) of the way to the next ring: through a fold the tube pinches to the node
+(to a point at 180 degrees). The frames are the rings' own: parallel transport along the
+polyline from the first end frame (each step through the node frame's Z), turned
 by the node frames' twist (followed node by node, so unwrapped as theirs is) spread by
 arc length; a function of the nodes and the node frames. The rest mesh is exactly the
 mesh at rest.
