@@ -294,6 +294,13 @@ def process_main(args) -> int:
     except (KeyboardInterrupt, _Terminated):
         print(f"muscle-ros process: interrupted; {args.out} not written", file=sys.stderr)
         return 130
+    except SystemError as exc:
+        # a signal that lands while compiled (numba) code is calling back into Python
+        # comes out as a SystemError whose cause is the KeyboardInterrupt or _Terminated
+        if not isinstance(exc.__cause__, (KeyboardInterrupt, _Terminated)):
+            raise
+        print(f"muscle-ros process: interrupted; {args.out} not written", file=sys.stderr)
+        return 130
     finally:
         signal.signal(signal.SIGTERM, previous)
     if st.no_scene_joint:

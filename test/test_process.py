@@ -352,3 +352,31 @@ def test_a_bag_naming_none_of_the_scene_joints_is_warned_about(tmp_path, scene_f
     assert "5 of 5 JointState messages name none of the scene's joints (the bag has " \
            "wrist_x, wrist_y; the scene drives shoulder_abduction" in res.stderr
     assert "processed 5 JointState messages" in res.stdout
+
+
+def test_an_interrupt_inside_compiled_code_still_exits_130(monkeypatch, capsys):
+    """A Ctrl-C (or SIGTERM) that lands while numba-compiled code calls back into Python
+    comes out as a SystemError caused by the KeyboardInterrupt: still an interrupt (exit
+    130, the output not written); a SystemError of any other cause is not swallowed."""
+    import types
+
+    from muscle_ros import process as P
+
+    def interrupted(*a, **k):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("returned a result with an exception set") from exc
+
+    args = types.SimpleNamespace(bag="in.mcap", out="out.mcap", scene=None, topic=None,
+                                 marker_rate=0.0, strain_colors=False, export_meshes=None,
+                                 frame_id=None, quiet=True)
+    monkeypatch.setattr(P, "process_bag", interrupted)
+    assert P.process_main(args) == 130
+    assert "interrupted; out.mcap not written" in capsys.readouterr().err
+
+    def broken(*a, **k):
+        raise SystemError("something else")
+    monkeypatch.setattr(P, "process_bag", broken)
+    with pytest.raises(SystemError, match="something else"):
+        P.process_main(args)
