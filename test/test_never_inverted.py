@@ -83,34 +83,17 @@ def test_inverted_triangles_sees_a_fold():
     """The check is not blind: a straight cylinder folded 170 deg at one node turns its
     inner side inside out; at rest and at a gentle bend nothing is inverted."""
     from muscle_ros import synthetic
-    from muscle_ros.model.frames import node_frames
     sc = Scene.from_yaml(synthetic.straight_muscle_yaml("cylinder", belly_radius=0.015))
-    md = sc.model
-    mm = md.meshes
-    x = md.rest_nodes
-    e = np.ones(len(x) - 1)
-    counts = {}
-    for deg in (0.0, 30.0, 170.0):
-        bones = sc.update({"hinge": np.radians(deg)}, meshes=False).bones
-        R = (bones[1] @ np.linalg.inv(md.rest_bones[1]))[:3, :3]
-        mid = len(x) // 2
-        y = x.copy()
-        y[mid + 1:] = y[mid] + (y[mid + 1:] - y[mid]) @ R.T
-        f = node_frames(md.frames, y, bones)
-        v = M.deform_meshes(mm, y, f, e, "volume")
-        counts[deg] = int(M.inverted_triangles(mm, y, f, v).sum())
+    counts = {deg: _fold(sc, deg)[0] for deg in (0.0, 30.0, 170.0)}
     assert counts[0.0] == 0 and counts[30.0] == 0
     assert counts[170.0] > 0
 
 
-def _folded_tendon(binding, deg):
-    """Inverted side triangles of a straight all-tendon cylinder (radius 4 mm, segments
-    of 5 mm, as biceps_long's at its groove) folded by ``deg`` at its middle node (nodes
-    prescribed, frames of that line), under ``binding``."""
-    from muscle_ros import synthetic
+def _fold(sc, deg):
+    """A straight synthetic muscle's rest line folded by ``deg`` at its middle node (the
+    nodes prescribed, the frames of that line), meshed at rest elongation: (inverted
+    side triangles, vertices (V, 3), nodes (n, 3))."""
     from muscle_ros.model.frames import node_frames
-    sc = Scene.from_yaml(synthetic.straight_muscle_yaml("cylinder", length=0.04, rings=33,
-                                                        all_tendon=True, binding=binding))
     md = sc.model
     x = md.rest_nodes
     bones = sc.update({"hinge": np.radians(deg)}, meshes=False).bones
@@ -120,7 +103,16 @@ def _folded_tendon(binding, deg):
     y[mid + 1:] = y[mid] + (y[mid + 1:] - y[mid]) @ R.T
     f = node_frames(md.frames, y, bones)
     v = M.deform_meshes(md.meshes, y, f, np.ones(len(x) - 1), "volume")
-    return int(M.inverted_triangles(md.meshes, y, f, v).sum()), v, y, md.meshes
+    return int(M.inverted_triangles(md.meshes, y, f, v).sum()), v, y
+
+
+def _folded_tendon(binding, deg):
+    """:func:`_fold` of a straight all-tendon cylinder (radius 4 mm, segments of 5 mm, as
+    biceps_long's at its groove) under ``binding``, and its mesh model."""
+    from muscle_ros import synthetic
+    sc = Scene.from_yaml(synthetic.straight_muscle_yaml("cylinder", length=0.04, rings=33,
+                                                        all_tendon=True, binding=binding))
+    return (*_fold(sc, deg), sc.model.meshes)
 
 
 @pytest.mark.parametrize("deg", [30.0, 90.0, 120.0, 150.0, 170.0, 179.0, 180.0])

@@ -599,7 +599,7 @@ def compile_meshes(line_model, rest_nodes, rest_frames, meshes,
             v_s.append(s)
             v_tend.append(v_tendon)
             if ringed:
-                r_parts.append((m, a, n, rt, inv.ravel()[rt["ring_first"]] + u_off, v_off, len(v)))
+                r_parts.append((a, n, rt, inv.ravel()[rt["ring_first"]] + u_off, v_off, len(v)))
             u_off += len(us)
         g_off += cmat.shape[0] // 4
         v_off += len(v)
@@ -689,15 +689,15 @@ def _ring_tube(spec, x, frames, tendon, node_s):
 
 def _ring_layout(parts, n_nodes, n_vertices):
     """The scene's RingLayout, each vertex's ring (V,) int32 and its ring radius (V,)
-    from the ring-bound muscles' (m, node adr, node num, ring tube, ring params, vertex
-    adr, vertex count); (None, empty, None) when there are none."""
+    from the ring-bound muscles' (node adr, node num, ring tube, ring params, vertex adr,
+    vertex count); (None, empty, None) when there are none."""
     if not parts:
         return None, np.zeros(0, dtype=np.int32), None
     vert_ring = np.full(n_vertices, -1, dtype=np.int32)
     radial = np.zeros(n_vertices)
     sharp = np.zeros(n_nodes, dtype=bool)
     r_adr, nodes, ts, kinds, radii, params = [0], [], [], [], [], []
-    for _m, a, _n, rt, par, v0, nv in parts:
+    for a, _n, rt, par, v0, nv in parts:
         vert_ring[v0:v0 + nv] = rt["ring"] + r_adr[-1]
         radial[v0:v0 + nv] = rt["radial"]
         nodes.append(rt["node"] + a)
@@ -707,8 +707,8 @@ def _ring_layout(parts, n_nodes, n_vertices):
         radii.append(rt["radius"])
         params.append(par)
         r_adr.append(r_adr[-1] + len(rt["node"]))
-    layout = RingLayout(m_adr=np.array([p[1] for p in parts], dtype=np.int64),
-                        m_num=np.array([p[2] for p in parts], dtype=np.int64),
+    layout = RingLayout(m_adr=np.array([p[0] for p in parts], dtype=np.int64),
+                        m_num=np.array([p[1] for p in parts], dtype=np.int64),
                         adr=np.array(r_adr, dtype=np.int64),
                         node=np.concatenate(nodes).astype(np.int64), t=np.concatenate(ts),
                         kind=np.concatenate(kinds).astype(np.int64),
